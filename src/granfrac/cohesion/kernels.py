@@ -1,0 +1,163 @@
+"""Cohesive interactions in the step: spring–dampers between pairs of cohesion points (§2.2).
+
+Each interaction b joins a point fixed in body i to a point fixed in body j. Its frame at the
+start of a step is n = (P_j - P_i) / |P_j - P_i| and t = (-n_y, n_x); its displacement is
+Δ = (Δ_n, Δ_t) with Δ_n = |P_j - P_i| - l0 (geometric) and Δ_t the accumulated relative
+tangential displacement. The paper's law F = -K Δ - C U (Eqs. 1–2 with dampers) is integrated
+implicitly at the θ-point of the step (DESIGN Appendix A):
+
+    r = -h K Δ - A u⁺,   A = h (h θ K + C),
+
+a soft bilateral constraint solved in the same Gauss–Seidel sweep as the contacts by
+
+    δr = -(I + A W)⁻¹ (r + h K Δ + A u),
+
+whose 2×2 matrix is inverted once per step. For θ >= ½ it is stable for any K and h. After the
+step, Δ_t += h (θ u_t⁺ + (1 - θ) u_t⁻) and Δ_n is measured again; an interaction breaks for good
+when Δ_n > Δn_max (tension) or |Δ_t| > Δt_max (shear) — Eqs. (8) and (9).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from granfrac.nscd.local import apply_impulse, delassus_block, relative_velocity
+
+
+@njit(cache=True, inline="always")
+def _world_point(q, body, px, py):
+    """World position of a body-frame point."""
+    c = np.cos(q[body, 2])
+    s = np.sin(q[body, 2])
+    return q[body, 0] + c * px - s * py, q[body, 1] + s * px + c * py
+
+
+@njit(cache=True)
+def bond_frames(n_bonds, b_i, b_j, b_pi, b_pj, q, b_normal, b_ri, b_rj):
+    """Frame normal (B, 2) and lever arms (B, 2) of every interaction at coordinates q."""
+    for b in range(n_bonds):
+        i = b_i[b]
+        j = b_j[b]
+        xi, yi = _world_point(q, i, b_pi[b, 0], b_pi[b, 1])
+        xj, yj = _world_point(q, j, b_pj[b, 0], b_pj[b, 1])
+        dx = xj - xi
+        dy = yj - yi
+        length = np.sqrt(dx * dx + dy * dy)
+        if length > 0.0:
+            b_normal[b, 0] = dx / length
+            b_normal[b, 1] = dy / length
+        b_ri[b, 0], b_ri[b, 1] = xi - q[i, 0], yi - q[i, 1]
+        b_rj[b, 0], b_rj[b, 1] = xj - q[j, 0], yj - q[j, 1]
+
+
+@njit(cache=True)
+def bond_lengths(n_bonds, b_i, b_j, b_pi, b_pj, q, b_length):
+    """Distance between the two cohesion points of every interaction at coordinates q."""
+    for b in range(n_bonds):
+        xi, yi = _world_point(q, b_i[b], b_pi[b, 0], b_pi[b, 1])
+        xj, yj = _world_point(q, b_j[b], b_pj[b, 0], b_pj[b, 1])
+        b_length[b] = np.sqrt((xj - xi) ** 2 + (yj - yi) ** 2)
+
+
+@njit(cache=True)
+def assemble_bonds(n_bonds, b_i, b_j, b_normal, b_ri, b_rj, b_kn, b_kt, b_cn, b_ct, b_delta,
+                   b_broken, v, inv_m, h, theta, b_minv, b_bias, b_a, b_u0):
+    """Per-step constants of the implicit law: (I + A W)⁻¹ (B, 4 row-major), h K Δ (B, 2),
+    A (B, 2) and the start-of-step local velocity u⁻ (B, 2)."""
+    for b in range(n_bonds):
+        if b_broken[b]:
+            continue
+        i = b_i[b]
+        j = b_j[b]
+        rix, riy, rjx, rjy = b_ri[b, 0], b_ri[b, 1], b_rj[b, 0], b_rj[b, 1]
+        nx, ny = b_normal[b, 0], b_normal[b, 1]
+        w_nn, w_nt, w_tt = delassus_block(inv_m, i, j, rix, riy, rjx, rjy, nx, ny)
+        a_n = h * (h * theta * b_kn[b] + b_cn[b])
+        a_t = h * (h * theta * b_kt[b] + b_ct[b])
+        m00 = 1.0 + a_n * w_nn
+        m01 = a_n * w_nt
+        m10 = a_t * w_nt
+        m11 = 1.0 + a_t * w_tt
+        det = m00 * m11 - m01 * m10
+        b_minv[b, 0] = m11 / det
+        b_minv[b, 1] = -m01 / det
+        b_minv[b, 2] = -m10 / det
+        b_minv[b, 3] = m00 / det
+        b_a[b, 0] = a_n
+        b_a[b, 1] = a_t
+        b_bias[b, 0] = h * b_kn[b] * b_delta[b, 0]
+        b_bias[b, 1] = h * b_kt[b] * b_delta[b, 1]
+        b_u0[b, 0], b_u0[b, 1] = relative_velocity(v, i, j, rix, riy, rjx, rjy, nx, ny)
+
+
+@njit(cache=True)
+def sweep_bonds(n_bonds, b_i, b_j, b_normal, b_ri, b_rj, b_broken, b_minv, b_bias, b_a, b_r,
+                v, inv_m):
+    """One Gauss–Seidel pass over the intact interactions; return (Σ|δr|², Σ|r|²)."""
+    change = 0.0
+    norm = 0.0
+    for b in range(n_bonds):
+        if b_broken[b]:
+            continue
+        i = b_i[b]
+        j = b_j[b]
+        rix, riy, rjx, rjy = b_ri[b, 0], b_ri[b, 1], b_rj[b, 0], b_rj[b, 1]
+        nx, ny = b_normal[b, 0], b_normal[b, 1]
+        un, ut = relative_velocity(v, i, j, rix, riy, rjx, rjy, nx, ny)
+        res_n = b_r[b, 0] + b_bias[b, 0] + b_a[b, 0] * un
+        res_t = b_r[b, 1] + b_bias[b, 1] + b_a[b, 1] * ut
+        drn = -(b_minv[b, 0] * res_n + b_minv[b, 1] * res_t)
+        drt = -(b_minv[b, 2] * res_n + b_minv[b, 3] * res_t)
+        apply_impulse(v, inv_m, i, j, rix, riy, rjx, rjy, nx, ny, drn, drt)
+        b_r[b, 0] += drn
+        b_r[b, 1] += drt
+        change += drn * drn + drt * drt
+        norm += b_r[b, 0] * b_r[b, 0] + b_r[b, 1] * b_r[b, 1]
+    return change, norm
+
+
+@njit(cache=True)
+def apply_bond_impulses(n_bonds, b_i, b_j, b_normal, b_ri, b_rj, b_broken, b_r, v, inv_m):
+    """Warm start: add the velocity changes of the current impulses of intact interactions."""
+    for b in range(n_bonds):
+        if b_broken[b]:
+            b_r[b, 0] = 0.0
+            b_r[b, 1] = 0.0
+            continue
+        apply_impulse(v, inv_m, b_i[b], b_j[b], b_ri[b, 0], b_ri[b, 1], b_rj[b, 0], b_rj[b, 1],
+                      b_normal[b, 0], b_normal[b, 1], b_r[b, 0], b_r[b, 1])
+
+
+@njit(cache=True)
+def explicit_bond_impulses(n_bonds, b_kn, b_kt, b_cn, b_ct, b_delta, b_broken, b_u0, h, b_r):
+    """Explicit option: r = h F with F = -K Δ - C u from the start of the step."""
+    for b in range(n_bonds):
+        if b_broken[b]:
+            b_r[b, 0] = 0.0
+            b_r[b, 1] = 0.0
+            continue
+        b_r[b, 0] = -h * (b_kn[b] * b_delta[b, 0] + b_cn[b] * b_u0[b, 0])
+        b_r[b, 1] = -h * (b_kt[b] * b_delta[b, 1] + b_ct[b] * b_u0[b, 1])
+
+
+@njit(cache=True)
+def update_bonds(n_bonds, b_i, b_j, b_normal, b_ri, b_rj, b_l0, b_length, b_dn_max, b_dt_max,
+                 b_delta, b_broken, b_u0, v, h, theta):
+    """End of step: new Δ and the breakage test; return the number of interactions broken now.
+
+    b_length (B,) must hold the end-of-step lengths (bond_frames at the new coordinates);
+    u⁺ is taken in the start-of-step frame, as in the sweep.
+    """
+    n_new = 0
+    for b in range(n_bonds):
+        if b_broken[b]:
+            continue
+        _, ut = relative_velocity(v, b_i[b], b_j[b], b_ri[b, 0], b_ri[b, 1], b_rj[b, 0],
+                                  b_rj[b, 1], b_normal[b, 0], b_normal[b, 1])
+        b_delta[b, 1] += h * (theta * ut + (1.0 - theta) * b_u0[b, 1])
+        b_delta[b, 0] = b_length[b] - b_l0[b]
+        if b_delta[b, 0] > b_dn_max[b] or abs(b_delta[b, 1]) > b_dt_max[b]:
+            b_broken[b] = True
+            n_new += 1
+    return n_new

@@ -1,0 +1,111 @@
+"""Narrow-phase driver: contact points of every candidate pair, with warm-start impulses.
+
+Each candidate pair ``p`` owns two slots ``2p`` and ``2p + 1`` that remember, from one step to the
+next, the feature id and the impulse of each of its contact points (Box2D's manifold ids). A new
+point whose feature id matches a remembered one starts from that impulse.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from granfrac.contact.narrow import (collide_discs, collide_polygon_disc, collide_polygons,
+                                     collide_wall_disc, collide_wall_polygon)
+from granfrac.state import DISC
+
+
+@njit(cache=True)
+def _collide(a, b, n_bodies, kind, q, radius_bound, vertex_offsets, world_vertices, wall_normal,
+             alert, gap, normal, point, feature):
+    """Contact points of rows a and b (a may be a wall); normal from a to b."""
+    vb = world_vertices[vertex_offsets[b]:vertex_offsets[b + 1]]
+    cb = q[b, :2]
+    if a >= n_bodies:
+        wp = q[a, :2]
+        wn = wall_normal[a - n_bodies]
+        if kind[b] == DISC:
+            return collide_wall_disc(wp, wn, cb, radius_bound[b], alert, gap, normal, point,
+                                     feature)
+        return collide_wall_polygon(wp, wn, vb, alert, gap, normal, point, feature)
+    va = world_vertices[vertex_offsets[a]:vertex_offsets[a + 1]]
+    ca = q[a, :2]
+    if kind[a] == DISC:
+        if kind[b] == DISC:
+            return collide_discs(ca, radius_bound[a], cb, radius_bound[b], alert, gap, normal,
+                                 point, feature)
+        count = collide_polygon_disc(vb, ca, radius_bound[a], alert, gap, normal, point, feature)
+        normal[0] = -normal[0]
+        normal[1] = -normal[1]
+        return count
+    if kind[b] == DISC:
+        return collide_polygon_disc(va, cb, radius_bound[b], alert, gap, normal, point, feature)
+    return collide_polygons(va, vb, alert, gap, normal, point, feature)
+
+
+@njit(cache=True)
+def detect_contacts(pair_i, pair_j, n_pairs, n_bodies, kind, q, radius_bound, vertex_offsets,
+                    world_vertices, wall_normal, alert, mu_pp, mu_pw, slot_feature, slot_r,
+                    c_i, c_j, c_normal, c_point, c_gap, c_mu, c_feature, c_slot, c_r,
+                    gap, normal, point, feature):
+    """Fill the compact contact arrays from the candidate pairs; return the number of contacts.
+
+    slot_feature (2P,) int64 and slot_r (2P, 2) hold last step's feature ids and impulses per
+    slot (-1: empty). Outputs (capacity >= 2 n_pairs): c_i, c_j rows; c_normal (C, 2) from i to
+    j; c_point (C, 2) world contact point; c_gap (C,) signed gap; c_mu friction coefficient;
+    c_feature, c_slot (C,) int64; c_r (C, 2) warm-start impulse (r_n, r_t).
+    gap (2,), normal (2,), point (2, 2), feature (2,) are scratch.
+    """
+    n_contacts = 0
+    for p in range(n_pairs):
+        a = pair_i[p]
+        b = pair_j[p]
+        count = _collide(a, b, n_bodies, kind, q, radius_bound, vertex_offsets, world_vertices,
+                         wall_normal, alert, gap, normal, point, feature)
+        for k in range(count):
+            c = n_contacts
+            c_i[c] = a
+            c_j[c] = b
+            c_normal[c, 0] = normal[0]
+            c_normal[c, 1] = normal[1]
+            c_point[c, 0] = point[k, 0]
+            c_point[c, 1] = point[k, 1]
+            c_gap[c] = gap[k]
+            c_mu[c] = mu_pw if a >= n_bodies else mu_pp
+            c_feature[c] = feature[k]
+            c_slot[c] = 2 * p + k
+            c_r[c, 0] = 0.0
+            c_r[c, 1] = 0.0
+            for s in range(2 * p, 2 * p + 2):
+                if slot_feature[s] == feature[k]:
+                    c_r[c, 0] = slot_r[s, 0]
+                    c_r[c, 1] = slot_r[s, 1]
+                    break
+            n_contacts += 1
+    return n_contacts
+
+
+@njit(cache=True)
+def remember_impulses(n_pairs, n_contacts, c_feature, c_slot, c_r, slot_feature, slot_r):
+    """Store this step's feature ids and impulses in the pairs' slots for the next step."""
+    for s in range(2 * n_pairs):
+        slot_feature[s] = -1
+    for c in range(n_contacts):
+        s = c_slot[c]
+        slot_feature[s] = c_feature[c]
+        slot_r[s, 0] = c_r[c, 0]
+        slot_r[s, 1] = c_r[c, 1]
+
+
+@njit(cache=True)
+def remap_slots(old_key, n_old, old_feature, old_r, new_key, n_new, new_feature, new_r):
+    """Carry slots over a broad-phase rebuild: pairs are matched by key (both lists sorted)."""
+    for p in range(n_new):
+        new_feature[2 * p] = -1
+        new_feature[2 * p + 1] = -1
+        k = np.searchsorted(old_key[:n_old], new_key[p])
+        if k < n_old and old_key[k] == new_key[p]:
+            for s in range(2):
+                new_feature[2 * p + s] = old_feature[2 * k + s]
+                new_r[2 * p + s, 0] = old_r[2 * k + s, 0]
+                new_r[2 * p + s, 1] = old_r[2 * k + s, 1]

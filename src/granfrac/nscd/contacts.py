@@ -1,0 +1,127 @@
+"""Unilateral frictional contacts in the Gauss–Seidel sweep (Moreau 1988, Jean 1999).
+
+Signorini at velocity level on the end-of-step gap (DESIGN Appendix A). With g the gap at the
+start of the step and g* = g + h (1 - θ) u_n(v) the predicted gap:
+
+- inelastic (e = 0): if g* > 0 the contact may close but not overlap, u_n⁺ >= -g* / (h θ);
+  if g* <= 0 it may not push out, u_n⁺ >= 0 (no energy is created);
+- Newton restitution (e > 0): the contact acts once it is predicted closed (g* <= 0), with
+  u_n⁺ >= -e min(u_n⁻, 0). For θ = ½ and e = 1 the end-of-step gap then equals the starting one,
+  so elastic shocks neither gain nor lose energy.
+
+The bound is written ``u_n⁺ >= un_min``; ``un_min = -inf`` marks a contact that exerts nothing
+this step. Coulomb friction |r_t| <= μ r_n, r_t opposing u_t⁺ when sliding.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from granfrac.nscd.local import apply_impulse, delassus_block, relative_velocity
+
+INACTIVE = -np.inf
+
+
+@njit(cache=True)
+def assemble_contacts(n_contacts, c_i, c_j, c_normal, c_point, c_gap, q, v, inv_m, h, theta,
+                      restitution, c_ri, c_rj, c_w, c_unmin):
+    """Lever arms, Delassus blocks and Signorini bounds of the contacts at the start of a step.
+
+    q, v: (n_rows, 3) start-of-step coordinates and velocities; inv_m (n_rows, 3).
+    Outputs: c_ri, c_rj (C, 2) lever arms; c_w (C, 3) = (W_nn, W_nt, W_tt); c_unmin (C,).
+    """
+    for c in range(n_contacts):
+        i = c_i[c]
+        j = c_j[c]
+        rix = c_point[c, 0] - q[i, 0]
+        riy = c_point[c, 1] - q[i, 1]
+        rjx = c_point[c, 0] - q[j, 0]
+        rjy = c_point[c, 1] - q[j, 1]
+        nx = c_normal[c, 0]
+        ny = c_normal[c, 1]
+        c_ri[c, 0], c_ri[c, 1] = rix, riy
+        c_rj[c, 0], c_rj[c, 1] = rjx, rjy
+        c_w[c, 0], c_w[c, 1], c_w[c, 2] = delassus_block(inv_m, i, j, rix, riy, rjx, rjy, nx, ny)
+        un, _ = relative_velocity(v, i, j, rix, riy, rjx, rjy, nx, ny)
+        g_star = c_gap[c] + h * (1.0 - theta) * un
+        if restitution > 0.0:
+            c_unmin[c] = -restitution * min(un, 0.0) if g_star <= 0.0 else INACTIVE
+        else:
+            c_unmin[c] = -g_star / (h * theta) if g_star > 0.0 else 0.0
+
+
+@njit(cache=True)
+def coulomb_impulse(u0n, u0t, w_nn, w_nt, w_tt, mu, unmin):
+    """Exact solution of one contact's 2D Signorini–Coulomb problem.
+
+    Find r = (r_n, r_t) with u = u0 + W r, u_n >= unmin, r_n >= 0, r_n (u_n - unmin) = 0,
+    |r_t| <= μ r_n, and r_t = -μ r_n sign(u_t) when u_t != 0. u0 is the local velocity without
+    this contact's impulse. Tried in order: open, stick, slide either way (the laws of the three
+    cases are exclusive for a positive definite W, so the first admissible one is the answer).
+    """
+    if u0n >= unmin:
+        return 0.0, 0.0
+    dn = unmin - u0n
+    det = w_nn * w_tt - w_nt * w_nt
+    if det > 0.0:
+        rn = (w_tt * dn + w_nt * u0t) / det
+        rt = (-w_nt * dn - w_nn * u0t) / det
+        if rn >= 0.0 and abs(rt) <= mu * rn:
+            return rn, rt
+    for s in (1.0, -1.0):
+        denom = w_nn - s * mu * w_nt
+        if denom > 0.0:
+            rn = dn / denom
+            ut = u0t + (w_nt - s * mu * w_tt) * rn
+            if s * ut >= 0.0:
+                return rn, -s * mu * rn
+    # Degenerate W (a wall against a wall, a massless point): diagonal projection.
+    rn = dn / w_nn if w_nn > 0.0 else 0.0
+    return rn, 0.0
+
+
+@njit(cache=True)
+def sweep_contacts(n_contacts, c_i, c_j, c_normal, c_ri, c_rj, c_w, c_mu, c_unmin, c_r, v, inv_m):
+    """One Gauss–Seidel pass over the contacts; return (Σ|δr|², Σ|r|²) for the stop test.
+
+    v (n_rows, 3) holds the current velocities, which include every current impulse.
+    """
+    change = 0.0
+    norm = 0.0
+    for c in range(n_contacts):
+        unmin = c_unmin[c]
+        if unmin == INACTIVE:
+            continue
+        i = c_i[c]
+        j = c_j[c]
+        rix, riy = c_ri[c, 0], c_ri[c, 1]
+        rjx, rjy = c_rj[c, 0], c_rj[c, 1]
+        nx, ny = c_normal[c, 0], c_normal[c, 1]
+        w_nn, w_nt, w_tt = c_w[c, 0], c_w[c, 1], c_w[c, 2]
+        un, ut = relative_velocity(v, i, j, rix, riy, rjx, rjy, nx, ny)
+        rn_old, rt_old = c_r[c, 0], c_r[c, 1]
+        u0n = un - w_nn * rn_old - w_nt * rt_old
+        u0t = ut - w_nt * rn_old - w_tt * rt_old
+        rn, rt = coulomb_impulse(u0n, u0t, w_nn, w_nt, w_tt, c_mu[c], unmin)
+        drn = rn - rn_old
+        drt = rt - rt_old
+        if drn != 0.0 or drt != 0.0:
+            apply_impulse(v, inv_m, i, j, rix, riy, rjx, rjy, nx, ny, drn, drt)
+            c_r[c, 0] = rn
+            c_r[c, 1] = rt
+        change += drn * drn + drt * drt
+        norm += rn * rn + rt * rt
+    return change, norm
+
+
+@njit(cache=True)
+def apply_contact_impulses(n_contacts, c_i, c_j, c_normal, c_ri, c_rj, c_unmin, c_r, v, inv_m):
+    """Warm start: add the velocity changes of the current impulses (inactive ones are zeroed)."""
+    for c in range(n_contacts):
+        if c_unmin[c] == INACTIVE:
+            c_r[c, 0] = 0.0
+            c_r[c, 1] = 0.0
+            continue
+        apply_impulse(v, inv_m, c_i[c], c_j[c], c_ri[c, 0], c_ri[c, 1], c_rj[c, 0], c_rj[c, 1],
+                      c_normal[c, 0], c_normal[c, 1], c_r[c, 0], c_r[c, 1])

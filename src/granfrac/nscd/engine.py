@@ -1,0 +1,257 @@
+"""One Moreau–Jean step of a scene: detect -> assemble -> solve -> integrate -> bonds -> record.
+
+The Engine owns the scene's arrays (grains then walls as rows of ``q``, ``v``, ``inv_m``; see
+``granfrac.state``) and every per-step buffer, so a step allocates nothing once the buffers have
+grown to the scene. Physics parameters are plain attributes that a stage sets between steps
+(gravity, restitution, friction, wall velocities, walls removed).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from granfrac.cohesion import kernels as bond_kernels
+from granfrac.contact.broad import BroadPhase
+from granfrac.contact.detect import detect_contacts, remap_slots, remember_impulses
+from granfrac.nscd.contacts import assemble_contacts
+from granfrac.nscd.integrate import (free_velocities, kinetic_energy, update_positions,
+                                     world_vertices)
+from granfrac.nscd.solver import solve_interactions
+from granfrac.state import BondSet, Bodies, Walls
+
+
+@dataclass
+class StepParameters:
+    """What a step needs besides the scene. Lengths in d, times in t0."""
+
+    dt: float = 0.1
+    theta: float = 0.5
+    tol: float = 1e-4
+    max_iter: int = 1000
+    alert: float = 0.05
+    margin: float = 0.25
+    mu_pp: float = 0.3
+    mu_pw: float = 0.5
+    restitution: float = 0.0
+    gravity: tuple[float, float] = (0.0, 0.0)
+    implicit_bonds: bool = True
+
+
+@dataclass
+class StepStats:
+    iterations: int
+    residual: float
+    converged: bool
+    n_contacts: int
+    n_broken_now: int
+    min_gap: float
+
+
+class Engine:
+    """A scene of grains, walls and (optionally) cohesive interactions, advanced step by step."""
+
+    def __init__(self, bodies: Bodies, walls: Walls, params: StepParameters,
+                 bonds: BondSet | None = None):
+        self.params = params
+        self.n_bodies = bodies.n
+        self.n_walls = walls.n
+        n_rows = self.n_bodies + self.n_walls
+        nb = self.n_bodies
+        self.kind = np.ascontiguousarray(bodies.kind, dtype=np.int64)
+        self.radius_bound = np.ascontiguousarray(bodies.radius_bound, dtype=np.float64)
+        self.vertex_offsets = np.ascontiguousarray(bodies.vertex_offsets, dtype=np.int64)
+        self.vertices = np.ascontiguousarray(bodies.vertices, dtype=np.float64).reshape(-1, 2)
+        self.world_vertices = np.empty_like(self.vertices)
+        self.mass = np.array(bodies.mass, dtype=np.float64)
+        self.inertia = np.array(bodies.inertia, dtype=np.float64)
+        self.radius_eq = np.array(bodies.radius_eq, dtype=np.float64)
+        self.q = np.zeros((n_rows, 3))
+        self.v = np.zeros((n_rows, 3))
+        self.inv_m = np.zeros((n_rows, 3))
+        self.q[:nb, :2] = bodies.center
+        self.q[:nb, 2] = bodies.angle
+        self.v[:nb, :2] = bodies.velocity
+        self.v[:nb, 2] = bodies.omega
+        self.inv_m[:nb, 0] = 1.0 / self.mass
+        self.inv_m[:nb, 1] = 1.0 / self.mass
+        self.inv_m[:nb, 2] = 1.0 / self.inertia
+        self.q[nb:, :2] = walls.point
+        self.wall_normal = np.ascontiguousarray(walls.normal, dtype=np.float64)
+        self.wall_velocity = np.array(walls.velocity, dtype=np.float64)
+        self.wall_active = np.array(walls.active, dtype=np.bool_)
+        self.v_start = np.zeros_like(self.v)
+        self.broad = BroadPhase(nb, n_rows, params.alert, params.margin)
+        self._grow_contacts(self.broad.pair_i.shape[0])
+        self.bonds = bonds
+        self._init_bond_buffers()
+        self.step_count = 0
+        self.time = 0.0
+
+    # -- buffers ----------------------------------------------------------------------------
+
+    def _grow_contacts(self, pair_capacity: int) -> None:
+        cap = 2 * pair_capacity
+        self.slot_feature = np.full(cap, -1, dtype=np.int64)
+        self.slot_r = np.zeros((cap, 2))
+        self.c_i = np.zeros(cap, dtype=np.int64)
+        self.c_j = np.zeros(cap, dtype=np.int64)
+        self.c_normal = np.zeros((cap, 2))
+        self.c_point = np.zeros((cap, 2))
+        self.c_gap = np.zeros(cap)
+        self.c_mu = np.zeros(cap)
+        self.c_feature = np.zeros(cap, dtype=np.int64)
+        self.c_slot = np.zeros(cap, dtype=np.int64)
+        self.c_r = np.zeros((cap, 2))
+        self.c_ri = np.zeros((cap, 2))
+        self.c_rj = np.zeros((cap, 2))
+        self.c_w = np.zeros((cap, 3))
+        self.c_unmin = np.zeros(cap)
+        self.n_contacts = 0
+        self._scratch_gap = np.zeros(2)
+        self._scratch_normal = np.zeros(2)
+        self._scratch_point = np.zeros((2, 2))
+        self._scratch_feature = np.zeros(2, dtype=np.int64)
+
+    def _init_bond_buffers(self) -> None:
+        n = 0 if self.bonds is None else self.bonds.n
+        if self.bonds is None:
+            self.bonds = _empty_bonds()
+        b = self.bonds
+        self.b_pi = np.ascontiguousarray(b.point_i, dtype=np.float64).reshape(-1, 2)
+        self.b_pj = np.ascontiguousarray(b.point_j, dtype=np.float64).reshape(-1, 2)
+        self.b_normal = np.zeros((n, 2))
+        self.b_ri = np.zeros((n, 2))
+        self.b_rj = np.zeros((n, 2))
+        self.b_length = np.zeros(n)
+        self.b_minv = np.zeros((n, 4))
+        self.b_bias = np.zeros((n, 2))
+        self.b_a = np.zeros((n, 2))
+        self.b_u0 = np.zeros((n, 2))
+        self.b_r = np.zeros((n, 2))
+        self.n_broken = int(np.count_nonzero(b.broken))
+
+    # -- scene changes ------------------------------------------------------------------------
+
+    def set_wall_velocity(self, wall: int, velocity) -> None:
+        self.wall_velocity[wall] = velocity
+
+    def remove_wall(self, wall: int) -> None:
+        self.wall_active[wall] = False
+        self.broad.invalidate()
+
+    def invalidate_contacts(self) -> None:
+        """Forget warm-start impulses and force a broad-phase rebuild (after a jump in q)."""
+        self.slot_feature[:] = -1
+        self.broad.invalidate()
+
+    # -- the step -----------------------------------------------------------------------------
+
+    def step(self) -> StepStats:
+        p = self.params
+        h, theta = p.dt, p.theta
+        nb = self.n_bodies
+        self.v[nb:, :2] = self.wall_velocity
+        self.v[nb:, 2] = 0.0
+        # Detect: broad phase when the Verlet list may have gone stale, then narrow phase.
+        world_vertices(self.q, self.vertex_offsets, self.vertices, nb, self.world_vertices)
+        if self.broad.stale(self.q, self.wall_normal):
+            self._rebuild_pairs()
+        self.n_contacts = detect_contacts(
+            self.broad.pair_i, self.broad.pair_j, self.broad.n_pairs, nb, self.kind, self.q,
+            self.radius_bound, self.vertex_offsets, self.world_vertices, self.wall_normal,
+            p.alert, p.mu_pp, p.mu_pw, self.slot_feature, self.slot_r, self.c_i, self.c_j,
+            self.c_normal, self.c_point, self.c_gap, self.c_mu, self.c_feature, self.c_slot,
+            self.c_r, self._scratch_gap, self._scratch_normal, self._scratch_point,
+            self._scratch_feature)
+        nc = self.n_contacts
+        # Assemble: local frames, Delassus blocks, Signorini bounds, bond constants.
+        np.copyto(self.v_start, self.v)
+        assemble_contacts(nc, self.c_i, self.c_j, self.c_normal, self.c_point, self.c_gap,
+                          self.q, self.v_start, self.inv_m, h, theta, p.restitution, self.c_ri,
+                          self.c_rj, self.c_w, self.c_unmin)
+        nbond = self.bonds.n
+        bk = bond_kernels
+        b = self.bonds
+        if nbond:
+            bk.bond_frames(nbond, b.i, b.j, self.b_pi, self.b_pj, self.q, self.b_normal,
+                           self.b_ri, self.b_rj)
+            bk.assemble_bonds(nbond, b.i, b.j, self.b_normal, self.b_ri, self.b_rj, b.kn, b.kt,
+                              b.cn, b.ct, b.delta, b.broken, self.v_start, self.inv_m, h, theta,
+                              self.b_minv, self.b_bias, self.b_a, self.b_u0)
+            if not p.implicit_bonds:
+                bk.explicit_bond_impulses(nbond, b.kn, b.kt, b.cn, b.ct, b.delta, b.broken,
+                                          self.b_u0, h, self.b_r)
+        # Solve: free velocities, then the Gauss–Seidel sweeps from the warm start.
+        free_velocities(self.v, nb, p.gravity[0], p.gravity[1], h)
+        iterations, residual = solve_interactions(
+            self.v, self.inv_m, nc, self.c_i, self.c_j, self.c_normal, self.c_ri, self.c_rj,
+            self.c_w, self.c_mu, self.c_unmin, self.c_r, nbond, b.i, b.j, self.b_normal,
+            self.b_ri, self.b_rj, b.broken, self.b_minv, self.b_bias, self.b_a, self.b_r,
+            p.tol, p.max_iter, p.implicit_bonds)
+        # Integrate: θ-method positions (walls move with their prescribed velocity).
+        update_positions(self.q, self.v_start, self.v, h, theta)
+        # Bonds: new displacements at the end of the step, then the breakage test.
+        n_broken_now = 0
+        if nbond:
+            bk.bond_lengths(nbond, b.i, b.j, self.b_pi, self.b_pj, self.q, self.b_length)
+            n_broken_now = bk.update_bonds(nbond, b.i, b.j, self.b_normal, self.b_ri, self.b_rj,
+                                           b.l0, self.b_length, b.dn_max, b.dt_max, b.delta,
+                                           b.broken, self.b_u0, self.v, h, theta)
+            self.n_broken += n_broken_now
+        remember_impulses(self.broad.n_pairs, nc, self.c_feature, self.c_slot, self.c_r,
+                          self.slot_feature, self.slot_r)
+        self.step_count += 1
+        self.time += h
+        min_gap = float(self.c_gap[:nc].min()) if nc else np.inf
+        return StepStats(iterations=int(iterations), residual=float(residual),
+                         converged=bool(residual <= p.tol), n_contacts=nc,
+                         n_broken_now=int(n_broken_now), min_gap=min_gap)
+
+    def _rebuild_pairs(self) -> None:
+        broad = self.broad
+        old_key = broad.pair_key.copy()
+        n_old = broad.n_pairs
+        old_feature = self.slot_feature.copy()
+        old_r = self.slot_r.copy()
+        broad.rebuild(self.q, self.radius_bound, self.wall_normal, self.wall_active)
+        if 2 * broad.pair_i.shape[0] > self.slot_feature.shape[0]:
+            self._grow_contacts(broad.pair_i.shape[0])
+        remap_slots(old_key, n_old, old_feature, old_r, broad.pair_key, broad.n_pairs,
+                    self.slot_feature, self.slot_r)
+
+    # -- measures -----------------------------------------------------------------------------
+
+    def kinetic_energy(self) -> float:
+        return float(kinetic_energy(self.v, self.inv_m, self.n_bodies))
+
+    def wall_normal_forces(self) -> np.ndarray:
+        """Normal force on each wall over the last step: Σ r_n / h of its contacts, (n_walls,)."""
+        nc = self.n_contacts
+        rows = self.c_i[:nc]
+        on_wall = rows >= self.n_bodies
+        return np.bincount(rows[on_wall] - self.n_bodies, weights=self.c_r[:nc, 0][on_wall],
+                           minlength=self.n_walls) / self.params.dt
+
+    def bodies(self) -> Bodies:
+        """The grains' current state as a Bodies container (copies)."""
+        nb = self.n_bodies
+        return Bodies(kind=self.kind.copy(), center=self.q[:nb, :2].copy(),
+                      angle=self.q[:nb, 2].copy(), velocity=self.v[:nb, :2].copy(),
+                      omega=self.v[:nb, 2].copy(), mass=self.mass.copy(),
+                      inertia=self.inertia.copy(), radius_eq=self.radius_eq.copy(),
+                      radius_bound=self.radius_bound.copy(),
+                      vertex_offsets=self.vertex_offsets.copy(), vertices=self.vertices.copy())
+
+    def walls(self) -> Walls:
+        nb = self.n_bodies
+        return Walls(point=self.q[nb:, :2].copy(), normal=self.wall_normal.copy(),
+                     velocity=self.wall_velocity.copy(), active=self.wall_active.copy())
+
+
+def _empty_bonds() -> BondSet:
+    z = np.zeros(0)
+    zi = np.zeros(0, dtype=np.int64)
+    return BondSet(i=zi, j=zi, pair=zi, point_i=np.zeros((0, 2)), point_j=np.zeros((0, 2)),
+                   l0=z, S=z, kn=z, kt=z, cn=z, ct=z, dn_max=z, dt_max=z)

@@ -1,0 +1,48 @@
+"""The Moreau–Jean θ-method: free velocities and the position update (DESIGN Appendix A).
+
+M (v⁺ - v) = h F_ext + Σ H_αᵀ r_α, and q⁺ = q + h (θ v⁺ + (1 - θ) v). Walls are rows with zero
+inverse mass whose velocity is prescribed, so the same update moves them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def free_velocities(v, n_bodies, gx, gy, h):
+    """Add the impulse of gravity over the step to the grains' velocities (skipped when g = 0)."""
+    if gx == 0.0 and gy == 0.0:
+        return
+    for b in range(n_bodies):
+        v[b, 0] += h * gx
+        v[b, 1] += h * gy
+
+
+@njit(cache=True)
+def update_positions(q, v_start, v_end, h, theta):
+    """q⁺ = q + h (θ v⁺ + (1 - θ) v) for every row."""
+    for b in range(q.shape[0]):
+        for k in range(3):
+            q[b, k] += h * (theta * v_end[b, k] + (1.0 - theta) * v_start[b, k])
+
+
+@njit(cache=True)
+def world_vertices(q, vertex_offsets, vertices, n_bodies, out):
+    """World-frame vertices of every polygon. vertices, out: (M, 2)."""
+    for b in range(n_bodies):
+        c = np.cos(q[b, 2])
+        s = np.sin(q[b, 2])
+        for k in range(vertex_offsets[b], vertex_offsets[b + 1]):
+            out[k, 0] = q[b, 0] + c * vertices[k, 0] - s * vertices[k, 1]
+            out[k, 1] = q[b, 1] + s * vertices[k, 0] + c * vertices[k, 1]
+
+
+@njit(cache=True)
+def kinetic_energy(v, inv_m, n_bodies):
+    """Σ ½ m |v|² + ½ I ω² over the grains; NaN if any velocity is not finite."""
+    e = 0.0
+    for b in range(n_bodies):
+        e += 0.5 * (v[b, 0] ** 2 + v[b, 1] ** 2) / inv_m[b, 0] + 0.5 * v[b, 2] ** 2 / inv_m[b, 2]
+    return e

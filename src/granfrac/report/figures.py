@@ -1,0 +1,147 @@
+"""The report's figures (the paper's Figs. 3 and 4), drawn with matplotlib's Agg canvas.
+
+Each function takes plain arrays read from the run's files and writes one PNG. Figures are
+built on ``matplotlib.figure.Figure`` directly, without pyplot's global state, so that they can
+be drawn from worker threads and never open a window.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from matplotlib.collections import LineCollection, PolyCollection
+from matplotlib.figure import Figure
+
+from granfrac.report.fit import ModulusFit
+from granfrac.report.summary import Stage
+
+DPI = 120
+ROSE_BINS = 36
+
+BLUE, GREEN, RED, GREY = "tab:blue", "tab:green", "tab:red", "0.82"
+
+
+def save(fig: Figure, path: Path) -> Path:
+    """Write ``fig`` as a PNG of exactly its figure size × DPI pixels."""
+    path = Path(path)
+    fig.savefig(path, dpi=DPI)
+    return path
+
+
+def plot_stress_strain(
+    strain: np.ndarray,
+    stress_top: np.ndarray,
+    stress_bottom: np.ndarray,
+    broken_fraction: np.ndarray,
+    fit: ModulusFit,
+    stages: list[Stage],
+    path: Path,
+) -> Path:
+    """Axial stress against strain with the share of broken interactions (paper's Fig. 4a).
+
+    strain, stress_top, stress_bottom, broken_fraction : (R,) per record; stresses in units of
+    the paste's E. The E_M line is drawn over the strains it was fitted on; the stages of the
+    maps are marked on the curve.
+    """
+    stress = 0.5 * (stress_top + stress_bottom)
+    fig = Figure(figsize=(8.0, 5.5), layout="constrained")
+    ax = fig.add_subplot()
+    ax.plot(strain, stress_top, color="tab:purple", lw=0.8, alpha=0.6, label="top wall")
+    ax.plot(strain, stress_bottom, color="tab:orange", lw=0.8, alpha=0.6, label="bottom wall")
+    ax.plot(strain, stress, color=BLUE, lw=1.8, label="mean of the two walls")
+    if fit.slope is not None:
+        x = np.array([fit.strain_min, fit.strain_max])
+        ax.plot(x, fit.slope * x + fit.intercept, color="black", ls="--", lw=2.2,
+                label=f"linear fit, $E_M/E$ = {fit.slope:.3g} ($R^2$ = {fit.r2:.3f})")
+    for stage in stages:
+        ax.plot(stage.strain, stage.stress, "o", color=RED, ms=6, zorder=5)
+        ax.annotate(stage.label, (stage.strain, stage.stress), textcoords="offset points",
+                    xytext=(-6, 8), ha="right", color=RED, fontweight="bold")
+    ax.set_xlabel("axial strain ε")
+    ax.set_ylabel("axial stress σ / E")
+    ax.set_xlim(left=0.0)
+    ax.set_ylim(bottom=0.0)
+    ax.grid(alpha=0.3)
+
+    share = ax.twinx()
+    share.plot(strain, 100.0 * broken_fraction, color=GREEN, ls="--", lw=1.6,
+               label="broken interactions (right axis)")
+    share.set_ylabel("broken cohesive interactions (%)", color=GREEN)
+    share.tick_params(axis="y", colors=GREEN)
+    share.set_ylim(bottom=0.0)
+
+    handles = ax.get_legend_handles_labels()[0] + share.get_legend_handles_labels()[0]
+    ax.legend(handles=handles, loc="upper left", fontsize="small", framealpha=0.9)
+    ax.set_title("Uniaxial compression: stress–strain curve (I–IV: maps of broken interactions)")
+    return save(fig, path)
+
+
+def plot_broken_maps(
+    outlines: list[list[np.ndarray]],
+    segments: list[np.ndarray],
+    stages: list[Stage],
+    n_interactions: int,
+    path: Path,
+) -> Path:
+    """The sample at each stage with its broken interactions in red (paper's Fig. 4b).
+
+    outlines : per stage, one (m, 2) world polygon per grain.
+    segments : per stage, (k, 2, 2) segments joining the centres of the broken interactions'
+        grains. n_interactions : total number of cohesive interactions, for the share.
+    """
+    fig = Figure(figsize=(15.0, 5.8), layout="constrained")
+    axes = fig.subplots(1, len(stages), sharex=True, sharey=True)
+    for ax, polygons, lines, stage in zip(np.atleast_1d(axes), outlines, segments, stages):
+        ax.add_collection(PolyCollection(polygons, facecolors=GREY, edgecolors="0.6",
+                                         linewidths=0.3))
+        ax.add_collection(LineCollection(lines, colors=RED, linewidths=1.2))
+        ax.autoscale_view()
+        ax.set_aspect("equal")
+        ax.set_xticks([])
+        ax.set_yticks([])
+        share = len(lines) / n_interactions if n_interactions else 0.0
+        ax.set_title(f"({stage.label}) {stage.name}\nε = {stage.strain:.2e}, "
+                     f"σ/E = {stage.stress:.2e}\nbroken: {len(lines)} ({share:.1%})",
+                     fontsize="medium")
+    fig.suptitle("Broken cohesive interactions (red) at four stages of the compression")
+    return save(fig, path)
+
+
+def plot_orientations(
+    bond_angle: np.ndarray, contact_angle: np.ndarray, contact_source: str, path: Path
+) -> Path:
+    """Rose diagrams of bond and contact normal orientations (paper's Fig. 3).
+
+    bond_angle, contact_angle : (n,) orientations θ of the normals in radians; a normal and its
+    opposite are the same orientation, so θ is taken modulo π, binned in ROSE_BINS bins on
+    [0, π) and mirrored onto [π, 2π). The dashed circle is the isotropic share 1/ROSE_BINS.
+    contact_source : which snapshot the contacts come from, for the title.
+    """
+    fig = Figure(figsize=(11.0, 5.8), layout="constrained")
+    panels = (("(a) cohesive interactions (bonds.h5)", bond_angle),
+              (f"(b) contacts ({contact_source})", contact_angle))
+    width = np.pi / ROSE_BINS
+    ring = np.linspace(0.0, 2.0 * np.pi, 200)
+    for k, (title, angle) in enumerate(panels):
+        ax = fig.add_subplot(1, 2, k + 1, projection="polar")
+        share = rose_shares(angle)
+        left = np.arange(ROSE_BINS) * width
+        for offset in (0.0, np.pi):
+            ax.bar(left + offset, share, width=width, align="edge", color=BLUE, alpha=0.75,
+                   edgecolor="white", linewidth=0.5)
+        ax.plot(ring, np.full_like(ring, 1.0 / ROSE_BINS), color="black", ls="--", lw=1.0)
+        ax.set_title(f"{title}\nn = {np.size(angle)}; share per {180 / ROSE_BINS:.0f}° bin, "
+                     "dashed: isotropic", fontsize="medium")
+        ax.set_rlabel_position(100)
+        ax.tick_params(axis="y", labelsize="small")
+    fig.suptitle("Orientation distributions of the normal unit vector n")
+    return save(fig, path)
+
+
+def rose_shares(angle: np.ndarray) -> np.ndarray:
+    """(ROSE_BINS,) share of the orientations in each bin of [0, π); zeros when there are none."""
+    theta = np.mod(np.asarray(angle, dtype=np.float64), np.pi)
+    counts, _ = np.histogram(theta, bins=ROSE_BINS, range=(0.0, np.pi))
+    total = counts.sum()
+    return counts / total if total else counts.astype(np.float64)

@@ -1,0 +1,96 @@
+"""The Gauss–Seidel sweep on hyperstatic problems solved by an independent NSCD library.
+
+The problems (shared/oracles, README there) give discs, contacts, free velocities and the
+Delassus operator; the engine's sweep must reach the oracles' natural-map residual (1e-10).
+Impulses are not compared: the packing is hyperstatic, so the solution is not unique.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from granfrac.nscd.local import delassus_block
+from granfrac.nscd.residual import natural_map_residual
+from granfrac.nscd.solver import solve_interactions
+
+ORACLES = Path(__file__).resolve().parents[3] / "shared" / "oracles"
+
+
+def _load(name):
+    path = ORACLES / name
+    if not path.exists():
+        pytest.skip(f"oracle file {path} not present")
+    return np.load(path)
+
+
+def _engine_problem(data):
+    """The oracle's contacts as the engine's interaction arrays (the wall is one extra row)."""
+    pos = data["pos"]
+    n = pos.shape[0]
+    contacts = data["contacts"]
+    nc = contacts.shape[0]
+    a = contacts[:, 0].astype(np.int64)
+    b = contacts[:, 1].astype(np.int64)
+    c_i = np.where(a < 0, n, a)
+    c_j = b
+    normal = np.ascontiguousarray(contacts[:, 2:4])
+    point = contacts[:, 4:6]
+    centres = np.vstack([pos, [0.0, 0.0]])
+    c_ri = np.ascontiguousarray(point - centres[c_i])
+    c_rj = np.ascontiguousarray(point - centres[c_j])
+    inv_m = np.zeros((n + 1, 3))
+    inv_m[:n] = data["minv"].reshape(n, 3)
+    v = np.zeros((n + 1, 3))
+    v[:n] = data["vfree"].reshape(n, 3)
+    c_w = np.zeros((nc, 3))
+    for c in range(nc):
+        c_w[c] = delassus_block(inv_m, c_i[c], c_j[c], c_ri[c, 0], c_ri[c, 1], c_rj[c, 0],
+                                c_rj[c, 1], normal[c, 0], normal[c, 1])
+    return dict(v=v, inv_m=inv_m, nc=nc, c_i=c_i, c_j=c_j, normal=normal, c_ri=c_ri,
+                c_rj=c_rj, c_w=c_w, mu=np.ascontiguousarray(data["mu"]), unmin=np.zeros(nc))
+
+
+def _solve(p, tol, max_iter):
+    e2 = np.zeros((0, 2))
+    e4 = np.zeros((0, 4))
+    ei = np.zeros(0, dtype=np.int64)
+    r = np.zeros((p["nc"], 2))
+    sweeps, change = solve_interactions(
+        p["v"], p["inv_m"], p["nc"], p["c_i"], p["c_j"], p["normal"], p["c_ri"], p["c_rj"],
+        p["c_w"], p["mu"], p["unmin"], r, 0, ei, ei, e2, e2, e2, np.zeros(0, dtype=np.bool_),
+        e4, e2, e2, e2, tol, max_iter, True)
+    return r, sweeps
+
+
+def _operator(data):
+    if "W" in data.files and data["W"].ndim == 2:
+        return data["W"]
+    return sp.csc_matrix((data["W_data"], data["W_indices"], data["W_indptr"]),
+                         shape=tuple(data["W_shape"]))
+
+
+@pytest.mark.parametrize("name", ["fc2d_hex_106.npz", "fc2d_hex_2072.npz"])
+def test_delassus_blocks_match_the_oracle_operator(name):
+    data = _load(name)
+    p = _engine_problem(data)
+    W = _operator(data)
+    W = W.toarray() if sp.issparse(W) else W
+    diag = np.array([[W[2 * c, 2 * c], W[2 * c, 2 * c + 1], W[2 * c + 1, 2 * c + 1]]
+                     for c in range(p["nc"])])
+    np.testing.assert_allclose(p["c_w"], diag, rtol=1e-12, atol=1e-14)
+
+
+@pytest.mark.parametrize("name", ["fc2d_hex_106.npz", "fc2d_hex_2072.npz"])
+def test_gauss_seidel_reaches_the_oracle_residual(name):
+    data = _load(name)
+    p = _engine_problem(data)
+    q = data["q"]
+    W = _operator(data)
+    oracle = natural_map_residual(W, q, data["r"], data["mu"])
+    assert oracle < 2e-10
+    r, sweeps = _solve(p, tol=1e-13, max_iter=20000)
+    residual = natural_map_residual(W, q, r.reshape(-1), data["mu"])
+    assert residual <= max(oracle, 1e-10), (residual, sweeps)
+    assert sweeps < 20000
