@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 from scipy.spatial import ConvexHull, cKDTree
@@ -69,16 +71,6 @@ def dropped_pairs(full: np.ndarray, kept: np.ndarray) -> np.ndarray:
     return np.array([p for p in full.tolist() if tuple(p) not in kept_keys]).reshape(-1, 2)
 
 
-@pytest.fixture(scope="module")
-def dense():
-    return relaxed_discs(2500, 0.84, seed=3)
-
-
-@pytest.fixture(scope="module")
-def loose():
-    return relaxed_discs(2500, 0.60, seed=4)
-
-
 PACKINGS = {
     "dense": lambda: relaxed_discs(2500, 0.84, seed=3),
     "loose": lambda: relaxed_discs(2500, 0.60, seed=4),
@@ -87,9 +79,19 @@ PACKINGS = {
 }
 
 
-@pytest.fixture(scope="module", params=sorted(PACKINGS))
+@functools.cache
+def make_packing(name: str):
+    return PACKINGS[name]()
+
+
+@pytest.fixture(params=sorted(PACKINGS))
 def packing(request):
-    return PACKINGS[request.param]()
+    return make_packing(request.param)
+
+
+@pytest.fixture
+def dense():
+    return make_packing("dense")
 
 
 def test_pairs_are_sorted_unique_and_ordered(packing):
@@ -110,9 +112,8 @@ def test_interior_coordination_is_six_whatever_the_solid_fraction(packing):
     assert stats["n_unbonded"] <= 1
 
 
-@pytest.mark.parametrize("name", sorted(PACKINGS))
-def test_sliver_rule_drops_only_edges_of_the_outer_layer(name):
-    center, radius = PACKINGS[name]()
+def test_sliver_rule_drops_only_edges_of_the_outer_layer(packing):
+    center, radius = packing
     full, no_peel = delaunay_pairs(center, radius, np.inf)
     pairs, stats = delaunay_pairs(center, radius, HULL_EDGE_FACTOR)
     dropped = dropped_pairs(full, pairs)
@@ -121,18 +122,16 @@ def test_sliver_rule_drops_only_edges_of_the_outer_layer(name):
     assert stats["n_pairs_delaunay"] == len(full)
     assert stats["n_pairs_dropped"] == len(dropped) > 0
     assert len(pairs) + len(dropped) == len(full)
-    shallow = depth(center, radius)[dropped].min(axis=1)
-    deep = depth(center, radius)[dropped].max(axis=1)
-    # Every dropped edge touches the outer layer (one largest diameter, 1.5 d, from the hull) ...
-    assert shallow.max() < 1.5
-    # ... and none touches an interior grain (2 d from the hull).
+    # Every dropped edge touches the outer layer (one largest diameter, 1.5 d, from the hull;
+    # measured at most 0.9 d) ...
+    assert depth(center, radius)[dropped].min(axis=1).max() < 1.5
+    # ... and none touches an interior grain (more than 2 d from the hull).
     assert not interior_mask(center, radius)[dropped].any()
-    assert deep.max() <= 2.0
 
 
-def test_sliver_rule_keeps_no_long_flat_triangle_on_the_hull(dense):
-    # Along the walls of a dense packing, kept hull edges join grains in contact or nearly; the
-    # long edges of the raw triangulation (ratio up to ~50) are gone.
+def test_sliver_rule_leaves_no_long_edge_in_a_dense_packing(dense):
+    # In a dense packing every kept edge joins grains in contact or nearly (measured: ratio of
+    # length to r_i + r_j at most 2.8, median 1.0); the raw triangulation has hull edges ~60.
     center, radius = dense
     full, _ = delaunay_pairs(center, radius, np.inf)
     pairs, _ = delaunay_pairs(center, radius, HULL_EDGE_FACTOR)
@@ -158,7 +157,8 @@ def test_hex_lattice_of_touching_discs_keeps_exactly_the_contacts():
     np.testing.assert_array_equal(pairs, contacts)
     lengths = np.linalg.norm(np.diff(center[dropped_pairs(full, pairs)], axis=1)[:, 0], axis=1)
     np.testing.assert_allclose(lengths, np.sqrt(3.0), rtol=1e-12)
-    assert stats["n_pairs_dropped"] == 14  # 15 rows: one sqrt(3) edge per two rows on each side
+    # 15 rows: the 8 even rows are outer on the left (7 edges), the 7 odd rows on the right (6).
+    assert stats["n_pairs_dropped"] == 13
 
 
 def test_only_flat_triangles_are_peeled():
@@ -246,7 +246,14 @@ def test_refuses_collinear_centres(center):
         delaunay_pairs(center, np.full(len(center), 0.5), HULL_EDGE_FACTOR)
 
 
-def test_refuses_coincident_centres():
-    center = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 0.0]])
-    with pytest.raises(GeometryError, match="coincide"):
-        delaunay_pairs(center, np.full(4, 0.5), HULL_EDGE_FACTOR)
+@pytest.mark.parametrize(
+    ("center", "why"),
+    [
+        ([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 0.0]], r"coincide: grains \[1\] share"),
+        ([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1e-14]], "nearly coincide: grains 1 and 3"),
+        ([[0, 0], [1, 0], [0, 1], [1, 1e-14], [1, 1]], r"nearly coincide: 1 .*grains \[3\]"),
+    ],
+)
+def test_refuses_coincident_centres(center, why):
+    with pytest.raises(GeometryError, match=why):
+        delaunay_pairs(np.array(center), np.full(len(center), 0.5), HULL_EDGE_FACTOR)

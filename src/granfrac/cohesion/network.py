@@ -105,8 +105,8 @@ def _triangulate(center: np.ndarray) -> Delaunay:
     if (counts > 1).any():
         shared = np.sort(first[counts > 1])
         raise GeometryError(
-            f"{int((counts - 1).sum())} grain centres coincide with another one "
-            f"(first at grains {shared[:5].tolist()}): the triangulation is undefined"
+            f"grain centres coincide: grains {shared[:5].tolist()} share their centre with "
+            f"{int((counts - 1).sum())} other grains in all; the triangulation is undefined"
         )
     try:
         tri = Delaunay(center)
@@ -114,15 +114,25 @@ def _triangulate(center: np.ndarray) -> Delaunay:
         raise GeometryError(
             f"the {n} grain centres are collinear (or nearly): no triangulation exists"
         ) from exc
-    if len(tri.coplanar):
-        raise GeometryError(
-            f"{len(tri.coplanar)} grain centres lie too close to another one to be triangulated "
-            f"(grains {tri.coplanar[:5, 0].tolist()})"
-        )
+    extent = float(np.ptp(center, axis=0).max())
     # Qhull may triangulate nearly collinear centres into needles; refuse a hull that has, relative
     # to the square of the set's extent, no area.
-    if ConvexHull(center).volume <= 1e-12 * np.ptp(center, axis=0).max() ** 2:
+    if ConvexHull(center).volume <= 1e-12 * extent**2:
         raise GeometryError(f"the {n} grain centres span a zero area: they are collinear")
+    if len(tri.coplanar):
+        raise GeometryError(
+            f"grain centres nearly coincide: {len(tri.coplanar)} lie too close to another one to "
+            f"be triangulated (grains {tri.coplanar[:5, 0].tolist()})"
+        )
+    # Every centre's nearest neighbour is joined to it by a Delaunay edge: the shortest edge is
+    # the closest pair of centres.
+    edges = _unique_edges(tri.simplices)
+    length = np.linalg.norm(center[edges[:, 1]] - center[edges[:, 0]], axis=1)
+    if length.min() <= 1e-9 * extent:
+        i, j = edges[np.argmin(length)]
+        raise GeometryError(
+            f"grain centres nearly coincide: grains {i} and {j} are {length.min():.3g} apart"
+        )
     return tri
 
 

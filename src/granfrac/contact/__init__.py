@@ -1,0 +1,1 @@
+"""Contact detection: the broad phase and the narrow-phase kernels."""

@@ -1,0 +1,1 @@
+"""Grain geometry: polygon mass properties and constructors (numpy), wall smoothing (shapely)."""

@@ -23,7 +23,7 @@ import numpy as np
 
 from granfrac.errors import InputFileError
 from granfrac.io.hdf5 import (atomic_write, read_header, read_stage, require, require_attr,
-                              stage_attrs)
+                              stage_attrs, write_stage_attrs)
 
 STAGE = "load"
 
@@ -89,13 +89,13 @@ def write_load(
     Every entry of ``series`` and ``attrs`` is stored, the names of SERIES and ATTRS at least.
 
     Raises ValueError if a series or attribute of the schema is missing, the series differ in
-    length, or the status is not one of STATUSES: these are the writer's caller's bugs.
+    length, the status is not one of STATUSES or an attribute would overwrite a provenance
+    attribute: these are the caller's bugs.
     """
     _check(series, attrs)
     path = Path(path)
     with atomic_write(path, STAGE, config_yaml, seed, parent=parent) as h5:
-        for name, value in attrs.items():
-            h5.attrs[name] = value
+        write_stage_attrs(h5, attrs, ATTRS)
         group = h5.create_group("series")
         for name, values in series.items():
             group.create_dataset(name, data=np.asarray(values, dtype=np.float64))
@@ -132,16 +132,14 @@ def read_load(path: str | Path) -> LoadFile:
 
 
 def _check(series: dict[str, np.ndarray], attrs: dict) -> None:
+    """ValueError for series that break the schema or an unknown status."""
     missing = [name for name in SERIES if name not in series]
     if missing:
         raise ValueError(f"load.h5 series missing: {', '.join(missing)}")
     if not _aligned(series):
         raise ValueError(f"load.h5 series must be 1D arrays of equal length, got "
                          f"{_shapes(series)}")
-    missing = [name for name in ATTRS if name not in attrs]
-    if missing:
-        raise ValueError(f"load.h5 attributes missing: {', '.join(missing)}")
-    if attrs["status"] not in STATUSES:
+    if attrs.get("status") not in STATUSES:
         raise ValueError(f"load.h5 status {attrs['status']!r} is not one of {STATUSES}")
 
 

@@ -226,13 +226,23 @@ class Engine:
     def kinetic_energy(self) -> float:
         return float(kinetic_energy(self.v, self.inv_m, self.n_bodies))
 
-    def wall_normal_forces(self) -> np.ndarray:
-        """Normal force on each wall over the last step: Σ r_n / h of its contacts, (n_walls,)."""
+    def wall_forces(self) -> np.ndarray:
+        """Force of each wall on the grains over the last step, Σ (r_n n + r_t t) / h: (W, 2)."""
         nc = self.n_contacts
-        rows = self.c_i[:nc]
-        on_wall = rows >= self.n_bodies
-        return np.bincount(rows[on_wall] - self.n_bodies, weights=self.c_r[:nc, 0][on_wall],
-                           minlength=self.n_walls) / self.params.dt
+        on_wall = self.c_i[:nc] >= self.n_bodies
+        walls = self.c_i[:nc][on_wall] - self.n_bodies
+        n = self.c_normal[:nc][on_wall]
+        r = self.c_r[:nc][on_wall]
+        fx = r[:, 0] * n[:, 0] - r[:, 1] * n[:, 1]
+        fy = r[:, 0] * n[:, 1] + r[:, 1] * n[:, 0]
+        force = np.zeros((self.n_walls, 2))
+        force[:, 0] = np.bincount(walls, weights=fx, minlength=self.n_walls)
+        force[:, 1] = np.bincount(walls, weights=fy, minlength=self.n_walls)
+        return force / self.params.dt
+
+    def wall_normal_forces(self) -> np.ndarray:
+        """Normal force of each wall on the grains over the last step (compression > 0): (W,)."""
+        return np.einsum("wk,wk->w", self.wall_forces(), self.wall_normal)
 
     def bodies(self) -> Bodies:
         """The grains' current state as a Bodies container (copies)."""

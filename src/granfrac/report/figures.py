@@ -145,3 +145,99 @@ def rose_shares(angle: np.ndarray) -> np.ndarray:
     counts, _ = np.histogram(theta, bins=ROSE_BINS, range=(0.0, np.pi))
     total = counts.sum()
     return counts / total if total else counts.astype(np.float64)
+
+
+# Axis names of the keys that sweeps usually vary; any other key is shown as written.
+KEY_NAMES = {
+    "compaction.target_solid_fraction": "solid fraction φ",
+    "cohesion.z_target": "target coordination z",
+    "cohesion.sigma_r": "tensile strength σr / E",
+    "cohesion.R_over_r": "R / r",
+    "loading.velocity": "loading velocity Vc",
+}
+
+
+def key_name(key: str) -> str:
+    """Axis or legend name of a config key."""
+    return KEY_NAMES.get(key, key)
+
+
+def plot_modulus_sweep(keys: list[str], moduli: dict[tuple, list], path: Path) -> Path:
+    """E_M against the first varied key, spread over seeds (the paper's Fig. 5).
+
+    keys : the one or two varied keys. moduli : for each tuple of varied values, the E_M / E of
+    each seed (None where undefined). Each seed is a point, each value its mean ± sample
+    standard deviation; with two keys, one series per value of the second key.
+    """
+    fig = Figure(figsize=(7.5, 5.0), layout="constrained")
+    ax = fig.add_subplot()
+    firsts = list(dict.fromkeys(values[0] for values in moduli))
+    position = _positions(firsts)
+    plotted = False
+    for n, rest in enumerate(dict.fromkeys(values[1:] for values in moduli)):
+        colour = f"C{n}"
+        xs, means, stds = [], [], []
+        for first in firsts:
+            found = [m for m in moduli.get((first, *rest), []) if m is not None]
+            if not found:
+                continue
+            x = position[first]
+            ax.plot(np.full(len(found), x), found, "o", color=colour, alpha=0.4, ms=5,
+                    label="each seed" if not xs and n == 0 else None)
+            xs.append(x)
+            means.append(np.mean(found))
+            stds.append(np.std(found, ddof=1) if len(found) > 1 else 0.0)
+        if xs:
+            name = f"{key_name(keys[1])} = {rest[0]}, " if rest else ""
+            ax.errorbar(xs, means, yerr=stds, color=colour, marker="s", ms=7, capsize=5,
+                        lw=1.5, label=f"{name}mean ± std over seeds")
+            plotted = True
+    if not plotted:
+        ax.text(0.5, 0.5, "no run has a defined E_M", transform=ax.transAxes, ha="center")
+    if not all(_is_number(v) for v in firsts):
+        ax.set_xticks(list(position.values()), [str(v) for v in position])
+    ax.set_xlabel(key_name(keys[0]))
+    ax.set_ylabel("macroscopic Young's modulus $E_M$ / E")
+    ax.grid(alpha=0.3)
+    if plotted:
+        ax.legend(fontsize="small")
+    ax.set_title(f"Macroscopic Young's modulus against {key_name(keys[0])}")
+    return save(fig, path)
+
+
+def plot_sweep_curves(keys: list[str], curves: dict[tuple, list], path: Path) -> Path:
+    """Stress–strain curves of a sweep, one colour per tuple of varied values (paper's Fig. 6).
+
+    curves : for each tuple of varied values, one (strain, stress) pair of (R,) arrays per seed,
+    drawn as thin lines.
+    """
+    fig = Figure(figsize=(8.0, 5.5), layout="constrained")
+    ax = fig.add_subplot()
+    for n, (values, runs) in enumerate(curves.items()):
+        label = ", ".join(f"{key_name(k)} = {v}" for k, v in zip(keys, values))
+        for s, (strain, stress) in enumerate(runs):
+            ax.plot(strain, stress, color=f"C{n}", lw=1.0, alpha=0.8,
+                    label=f"{label} ({len(runs)} seed{'s' if len(runs) > 1 else ''})"
+                    if s == 0 else None)
+    ax.set_xlabel("axial strain ε")
+    ax.set_ylabel("axial stress σ / E")
+    ax.set_xlim(left=0.0)
+    ax.set_ylim(bottom=0.0)
+    ax.grid(alpha=0.3)
+    if any(curves.values()):
+        ax.legend(fontsize="small")
+    else:
+        ax.text(0.5, 0.5, "no finished run", transform=ax.transAxes, ha="center")
+    ax.set_title("Stress–strain curves of the sweep (thin lines: seeds)")
+    return save(fig, path)
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float, np.number)) and not isinstance(value, bool)
+
+
+def _positions(values: list) -> dict:
+    """x of each value: the value itself when all are numbers, else its rank."""
+    if all(_is_number(v) for v in values):
+        return {v: float(v) for v in values}
+    return {v: float(k) for k, v in enumerate(values)}

@@ -1,0 +1,187 @@
+"""The ``granfrac`` command line (DESIGN §1): parse, call a stage, turn errors into exit codes.
+
+Start-up imports nothing heavy, so that ``--help`` and ``--version`` answer at once: the config
+schema, the stages and the progress bar are imported inside the commands. A command is listed
+once the module that runs it exists (an empty placeholder module does not count).
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import os
+import sys
+from pathlib import Path
+
+import click
+
+from granfrac import __version__
+from granfrac.errors import GranfracError, InputFileError
+
+# Each command, in the order of the pipeline, and the module whose ``run`` it calls.
+_MODULES = {
+    "pack": "granfrac.stages.pack",
+    "bond": "granfrac.stages.bond",
+    "load": "granfrac.stages.load",
+    "report": "granfrac.report",
+    "run": "granfrac.stages.pipeline",
+    "sweep": "granfrac.sweep",
+    "export": "granfrac.export",
+}
+
+RUNS = Path("runs")
+
+
+class _Commands(click.Group):
+    """Lists only the commands whose module exists, and reports ``GranfracError`` as one
+    message and its exit code (the traceback with ``--debug``)."""
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return [name for name in _MODULES if name in self.commands and _available(name)]
+
+    def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
+        return self.commands.get(name) if name in _MODULES and _available(name) else None
+
+    def invoke(self, ctx: click.Context):
+        try:
+            return super().invoke(ctx)
+        except GranfracError as err:
+            if ctx.params.get("debug"):
+                raise
+            click.echo(f"error: {err}", err=True)
+            ctx.exit(err.exit_code)
+        except KeyboardInterrupt:
+            click.echo("interrupted: the files written so far are complete; nothing half-written "
+                       "is left", err=True)
+            ctx.exit(130)
+
+
+def _available(command: str) -> bool:
+    try:
+        spec = importlib.util.find_spec(_MODULES[command])
+    except ModuleNotFoundError:
+        return False
+    return spec is not None and spec.origin is not None and os.path.getsize(spec.origin) > 0
+
+
+@click.group(name="granfrac", cls=_Commands, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, "--version", prog_name="granfrac")
+@click.option("--debug", is_flag=True, help="Show the traceback of an error.")
+def cli(debug: bool) -> None:
+    """Fracture of cemented granular materials: pack grains, bond them, load them, report.
+
+    Each stage reads the previous stage's file in RUN_DIR and writes its own. Exit codes: 0
+    success, 1 simulation failure, 2 bad input.
+    """
+
+
+def main() -> None:
+    """Entry point of the ``granfrac`` script."""
+    cli(prog_name="granfrac")
+
+
+_config_argument = click.argument("config", type=click.Path(dir_okay=False, path_type=Path))
+_out_option = click.option("--out", type=click.Path(file_okay=False, path_type=Path),
+                           metavar="RUN_DIR", help="Run folder [default: runs/<name>].")
+_set_option = click.option("--set", "overrides", multiple=True, metavar="KEY.PATH=VALUE",
+                           help="Override a config key, e.g. cohesion.sigma_r=0.01 (repeatable).")
+_run_dir_argument = click.argument("run_dir", required=False,
+                                   type=click.Path(exists=True, file_okay=False, path_type=Path))
+
+
+@cli.command()
+@_config_argument
+@_out_option
+@_set_option
+def pack(config: Path, out: Path | None, overrides: tuple[str, ...]) -> None:
+    """Deposit, compact and smooth grains: CONFIG.yaml -> RUN_DIR/pack.h5."""
+    cfg = _load_config(config, overrides)
+    _run(lambda progress: _stage("pack").run(cfg, out or RUNS / cfg.name, progress))
+
+
+@cli.command()
+@_run_dir_argument
+def bond(run_dir: Path | None) -> None:
+    """Build the cohesive bond network: RUN_DIR/pack.h5 -> RUN_DIR/bonds.h5."""
+    run_dir = _pick_run_dir(run_dir)
+    _run(lambda progress: _stage("bond").run(run_dir, progress))
+
+
+@cli.command()
+@_run_dir_argument
+@click.option("--resume", is_flag=True, help="Continue from the last checkpoint.")
+def load(run_dir: Path | None, resume: bool) -> None:
+    """Compress the bonded sample until it breaks: -> RUN_DIR/load.h5 (bonds first if needed)."""
+    run_dir = _pick_run_dir(run_dir)
+    _run(lambda progress: _stage("load").run(run_dir, progress, resume=resume))
+
+
+@cli.command()
+@_run_dir_argument
+def report(run_dir: Path | None) -> None:
+    """Figures and summary.json of a loaded run: -> RUN_DIR/report/."""
+    run_dir = _pick_run_dir(run_dir)
+    _run(lambda progress: _stage("report").run(run_dir, progress))
+
+
+@cli.command()
+@_config_argument
+@_out_option
+@_set_option
+def run(config: Path, out: Path | None, overrides: tuple[str, ...]) -> None:
+    """pack, bond, load and report, in order: CONFIG.yaml -> RUN_DIR/."""
+    cfg = _load_config(config, overrides)
+    _run(lambda progress: _stage("run").run(cfg, out or RUNS / cfg.name, progress))
+
+
+@cli.command()
+@click.argument("sweep_file", metavar="SWEEP", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--workers", type=click.IntRange(min=1), help="Local Dask workers.")
+@click.option("--scheduler", metavar="ADDRESS", help="Address of a running Dask scheduler.")
+def sweep(sweep_file: Path, workers: int | None, scheduler: str | None) -> None:
+    """Many runs of one config with one or two keys varied, on Dask: SWEEP.yaml."""
+    if workers is not None and scheduler is not None:
+        raise click.UsageError("give --workers or --scheduler, not both")
+    _run(lambda progress: _stage("sweep").run(sweep_file, workers, scheduler, progress))
+
+
+@cli.command()
+@_run_dir_argument
+@click.option("--format", "fmt", type=click.Choice(["xdmf"]), default="xdmf", show_default=True,
+              help="File format.")
+def export(run_dir: Path | None, fmt: str) -> None:
+    """Write a run's snapshots for ParaView: -> RUN_DIR/export/."""
+    run_dir = _pick_run_dir(run_dir)
+    _run(lambda progress: _stage("export").run(run_dir, fmt, progress))
+
+
+def _load_config(path: Path, overrides: tuple[str, ...]):
+    from granfrac.config import load_config
+
+    return load_config(path, list(overrides))
+
+
+def _stage(command: str):
+    return importlib.import_module(_MODULES[command])
+
+
+def _run(call) -> None:
+    """Call a stage with a progress reporter on stderr; print the path it wrote."""
+    from granfrac.progress import make_reporter
+
+    with make_reporter(sys.stderr) as progress:
+        path = call(progress)
+    click.echo(str(path))
+
+
+def _pick_run_dir(given: Path | None) -> Path:
+    """``given``, or the most recently modified folder of ./runs that holds a pack.h5."""
+    if given is not None:
+        return given
+    runs = [d for d in RUNS.iterdir() if (d / "pack.h5").is_file()] if RUNS.is_dir() else []
+    if not runs:
+        raise InputFileError(f"no RUN_DIR given, and no folder of {RUNS}/ holds a pack.h5 "
+                             "(`granfrac pack CONFIG` makes one)")
+    latest = max(runs, key=lambda d: (d.stat().st_mtime, d.name))
+    click.echo(f"using {latest} (the most recently modified run in {RUNS}/)", err=True)
+    return latest

@@ -1,0 +1,63 @@
+"""Smoothing at the walls (DESIGN §4, pack step 5): cut a grain to the band between two walls."""
+
+from __future__ import annotations
+
+import numpy as np
+import shapely
+from shapely.geometry import Polygon
+from shapely.geometry.polygon import orient
+
+# Vertices closer than this, or nearer than this to the line through their neighbours, relative
+# to the polygon's size, are merged: clipping must not leave slivers of edges for the narrow phase.
+DEGENERATE_TOL = 1e-12
+
+
+def clip_to_band(vertices: np.ndarray, y_min: float, y_max: float) -> np.ndarray | None:
+    """The part of a convex polygon inside the horizontal band ``y_min <= y <= y_max``.
+
+    ``vertices`` (n, 2) are world-frame and counter-clockwise. Returns the (n', 2) vertices of
+    the intersection, counter-clockwise, free of repeated and collinear vertices, with the cut
+    edges exactly on ``y = y_min`` / ``y = y_max``; the input itself (copied) when it lies in
+    the band; ``None`` when nothing of positive area remains.
+    """
+    p = np.asarray(vertices, dtype=np.float64)
+    lo, hi = p[:, 1].min(), p[:, 1].max()
+    if y_min <= lo and hi <= y_max:
+        return p.copy()
+    if hi <= y_min or lo >= y_max:
+        return None
+    x_lo, x_hi = p[:, 0].min(), p[:, 0].max()
+    pad = x_hi - x_lo
+    cut = shapely.clip_by_rect(Polygon(p), x_lo - pad, y_min, x_hi + pad, y_max)
+    if not isinstance(cut, Polygon) or cut.is_empty or cut.area <= 0.0:
+        return None
+    ring = np.asarray(orient(cut, 1.0).exterior.coords, dtype=np.float64)[:-1]
+    size = max(x_hi - x_lo, hi - lo)
+    ring = _drop_degenerate_vertices(ring, DEGENERATE_TOL * size)
+    if ring is None:
+        return None
+    for y in (y_min, y_max):
+        ring[np.abs(ring[:, 1] - y) <= DEGENERATE_TOL * size, 1] = y
+    return ring
+
+
+def _drop_degenerate_vertices(ring: np.ndarray, tol: float) -> np.ndarray | None:
+    """Remove, one at a time, any vertex within ``tol`` of the line through its two neighbours
+    (a repeated vertex is the extreme case). ``None`` if fewer than 3 vertices remain."""
+    ring = list(ring)
+    while len(ring) >= 3:
+        flat = [k for k in range(len(ring))
+                if _height(ring[k - 1], ring[k], ring[(k + 1) % len(ring)]) <= tol]
+        if not flat:
+            return np.array(ring)
+        del ring[flat[0]]
+    return None
+
+
+def _height(prev: np.ndarray, here: np.ndarray, nxt: np.ndarray) -> float:
+    """Distance from ``here`` to the line through ``prev`` and ``nxt`` (to ``prev`` if they meet)."""
+    chord, offset = nxt - prev, here - prev
+    length = np.hypot(*chord)
+    if length == 0.0:
+        return float(np.hypot(*offset))
+    return float(abs(chord[0] * offset[1] - chord[1] * offset[0]) / length)

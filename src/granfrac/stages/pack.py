@@ -1,0 +1,46 @@
+"""The pack stage (DESIGN §4, the paper's §3.1): from discs under gravity to a smoothed,
+rescaled sample of polygons at the target solid fraction, written to ``pack.h5``.
+
+Phases, in order: (1) discs of diameters uniform in [1-a, 1+a] d placed on a loose lattice and
+settled under gravity in a box of four walls; (2) each disc replaced by the regular polygon
+inscribed in it; (3) compaction without gravity by the four walls, speeds set so that the box
+reaches the target aspect ratio when it reaches the target solid fraction, with (4) frictionless
+elastic mixing cycles; (5) stop at the target and zero every velocity; (6) clip the grains at
+the top and bottom walls into flat faces; (7) rescale to unit mean diameter and mass.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from granfrac.config import Config
+from granfrac.io.pack import write_pack
+from granfrac.progress import Progress
+from granfrac.rng import stage_rng
+from granfrac.stages.compaction import compact
+from granfrac.stages.deposit import deposit_discs
+from granfrac.stages.sample import (discs_to_polygons, rescale_to_units, smooth_at_walls,
+                                    solid_fraction)
+
+
+def run(config: Config, run_dir: Path, progress: Progress) -> Path:
+    """Build the packing of ``config`` and write ``run_dir/pack.h5``; return its path."""
+    run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    seed = config.seed
+    radius = 0.5 * stage_rng(seed, "pack", "diameters").uniform(
+        1.0 - config.particles.size_ratio, 1.0 + config.particles.size_ratio, config.particles.n)
+    discs, walls, deposit_steps = deposit_discs(radius, config, progress)
+    bodies = discs_to_polygons(discs, config.particles, stage_rng(seed, "pack", "orientation"))
+    bodies, walls, compaction = compact(bodies, walls, config, stage_rng(seed, "pack", "mixing"),
+                                        progress)
+    bodies, walls, smoothing = smooth_at_walls(bodies, walls, config.smoothing)
+    bodies, walls = rescale_to_units(bodies, walls)
+    phi, aspect = solid_fraction(bodies, walls)
+    attrs = dict(solid_fraction=phi, aspect_ratio=aspect, n_particles=bodies.n,
+                 deposit_steps=deposit_steps, **compaction, **smoothing)
+    path = run_dir / "pack.h5"
+    write_pack(path, bodies, walls, config.to_yaml(), seed, attrs)
+    return path

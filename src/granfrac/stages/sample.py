@@ -1,0 +1,134 @@
+"""Operations on a whole sample between the pack phases: shapes, smoothing, units, measures."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from granfrac.config import Particles, Smoothing
+from granfrac.geometry.clip import clip_to_band
+from granfrac.geometry.polygon import bodies_from_shapes, polygon_properties, regular_polygon
+from granfrac.state import DISC, WALL_BOTTOM, WALL_LEFT, WALL_RIGHT, WALL_TOP, Bodies, Walls
+
+# A vertex lies on a wall when it is this close to it (relative to d): the clipped faces are
+# set exactly on the cut line, so this only absorbs round-off.
+ON_WALL_TOL = 1e-9
+
+
+def n_vertices(particles: Particles) -> int:
+    """Vertices of the grains' polygon (0 for discs)."""
+    return {"pentagon": 5, "polygon": particles.n_vertices, "disc": 0}[particles.shape]
+
+
+def inscribed_area(radius: np.ndarray, particles: Particles) -> np.ndarray:
+    """Area of the grain inscribed in each disc: n R² sin(2π/n) / 2, or π R² for discs."""
+    n = n_vertices(particles)
+    if n == 0:
+        return np.pi * radius**2
+    return 0.5 * n * radius**2 * np.sin(2.0 * np.pi / n)
+
+
+def discs_to_polygons(discs: Bodies, particles: Particles, rng: np.random.Generator) -> Bodies:
+    """Replace each disc by the regular polygon inscribed in it (its vertices on the circle).
+
+    All polygons share ``particles.orientation``, or each takes a uniform random angle.
+    """
+    n = n_vertices(particles)
+    if n == 0:
+        return discs.copy()
+    if particles.orientation == "random":
+        angle = rng.uniform(0.0, 2.0 * np.pi / n, discs.n)
+    else:
+        angle = np.full(discs.n, float(particles.orientation))
+    shapes = [regular_polygon(n, r) for r in discs.radius_bound]
+    return bodies_from_shapes(shapes, discs.center, angle, particles.density)
+
+
+def box_size(walls: Walls) -> tuple[float, float]:
+    """(width, height) between the left/right and bottom/top walls."""
+    width = walls.point[WALL_RIGHT, 0] - walls.point[WALL_LEFT, 0]
+    height = walls.point[WALL_TOP, 1] - walls.point[WALL_BOTTOM, 1]
+    return float(width), float(height)
+
+
+def solid_fraction(bodies: Bodies, walls: Walls) -> tuple[float, float]:
+    """(φ, aspect ratio): grain area / area between the four walls, and height / width."""
+    width, height = box_size(walls)
+    area = np.pi * np.sum(bodies.radius_eq**2)
+    return float(area / (width * height)), float(height / width)
+
+
+def smooth_at_walls(bodies: Bodies, walls: Walls, smoothing: Smoothing):
+    """Clip the polygons at ``depth`` inside the top and bottom walls, then move those walls onto
+    the cuts, so that the sample meets them with flat faces (the paper's Fig. 2a).
+
+    Grains keeping less than ``min_area_fraction`` of their area are dropped; discs are left
+    as they are. Returns (bodies, walls, stats) with stats the counts of clipped and dropped
+    grains and the share of each wall's width covered by grain faces lying on it.
+    """
+    y_min = walls.point[WALL_BOTTOM, 1] + smoothing.depth
+    y_max = walls.point[WALL_TOP, 1] - smoothing.depth
+    shapes, centers, angles, n_clipped = [], [], [], 0
+    for i in range(bodies.n):
+        if bodies.kind[i] == DISC:
+            shapes.append(float(bodies.radius_bound[i]))
+            centers.append(bodies.center[i])
+            angles.append(0.0)
+            continue
+        world = bodies.world_polygon(i)
+        cut = clip_to_band(world, y_min, y_max)
+        if cut is None:
+            continue
+        if len(cut) != len(world) or not np.allclose(cut, world):
+            n_clipped += 1
+            if polygon_properties(cut)[0] < smoothing.min_area_fraction * np.pi * bodies.radius_eq[i] ** 2:
+                continue
+        # The cut in the body frame; its centroid becomes the grain's new centre.
+        c, s = np.cos(bodies.angle[i]), np.sin(bodies.angle[i])
+        local = (cut - bodies.center[i]) @ np.array([[c, -s], [s, c]])
+        centroid = polygon_properties(local)[1]
+        shapes.append(local)
+        centers.append(bodies.center[i] + np.array([[c, -s], [s, c]]) @ centroid)
+        angles.append(bodies.angle[i])
+    density = float(bodies.mass[0] / (np.pi * bodies.radius_eq[0] ** 2))
+    smoothed = bodies_from_shapes(shapes, np.array(centers), np.array(angles), density)
+    walls = walls.copy()
+    walls.point[WALL_BOTTOM, 1] = y_min
+    walls.point[WALL_TOP, 1] = y_max
+    width, _ = box_size(walls)
+    stats = dict(n_clipped=n_clipped, n_dropped=bodies.n - smoothed.n,
+                 wall_coverage_bottom=_coverage(smoothed, y_min) / width,
+                 wall_coverage_top=_coverage(smoothed, y_max) / width)
+    return smoothed, walls, stats
+
+
+def _coverage(bodies: Bodies, y: float) -> float:
+    """Total length of grain edges lying on the line of height y."""
+    length = 0.0
+    for i in range(bodies.n):
+        if bodies.kind[i] == DISC:
+            continue
+        p = bodies.world_polygon(i)
+        on = np.abs(p[:, 1] - y) <= ON_WALL_TOL
+        nxt = np.roll(on, -1)
+        edges = on & nxt
+        length += float(np.sum(np.abs(np.roll(p[:, 0], -1) - p[:, 0])[edges]))
+    return length
+
+
+def rescale_to_units(bodies: Bodies, walls: Walls) -> tuple[Bodies, Walls]:
+    """Scale lengths so that the mean equivalent diameter is 1, and the density so that the
+    mean mass is 1 (DESIGN §2 units); the grains keep their shapes and relative masses."""
+    scale = 1.0 / np.mean(2.0 * bodies.radius_eq)
+    out = bodies.copy()
+    area = np.pi * (bodies.radius_eq * scale) ** 2
+    density_ratio = (bodies.n / area.sum()) / (bodies.mass / (np.pi * bodies.radius_eq**2))
+    out.center *= scale
+    out.vertices *= scale
+    out.radius_eq *= scale
+    out.radius_bound *= scale
+    out.mass = area * (bodies.n / area.sum())
+    out.inertia = bodies.inertia * density_ratio * scale**4
+    scaled_walls = walls.copy()
+    scaled_walls.point *= scale
+    scaled_walls.velocity *= scale
+    return out, scaled_walls

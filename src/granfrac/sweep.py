@@ -1,0 +1,303 @@
+"""Sweeps: one base config with one or two keys varied over lists, whole runs as Dask tasks.
+
+A sweep file::
+
+    name: fig5_solid_fraction
+    base: demo.yaml                     # relative to the sweep file
+    set: {loading.max_strain: 0.02}     # optional overrides for every run
+    vary: {compaction.target_solid_fraction: [0.70, 0.78, 0.84]}   # one key, or two (a grid)
+    repeats: 2                          # seeds: the base seed, base seed + 1, ...
+    out: runs/fig5                      # optional, default runs/<name>, from the working folder
+
+Each run's config is ``load_config(base, overrides)`` with the ``set`` values, the varied values
+and its seed, all validated before any run starts. Its folder is
+``out/<key1>=<v1>[,<key2>=<v2>]/seed<seed>`` (out made absolute). A run whose ``report/summary.json`` exists is
+done and is not run again. Runs are Dask tasks, on a local cluster of processes by default or on
+the scheduler at a given address; a failed run is recorded and the others go on. The results
+are ``out/sweep.csv`` (one row per run: varied values, seed, status, error and every scalar of
+summary.json) and the figures ``out/sweep.png`` (E_M against the varied key, as the paper's
+Fig. 5) and ``out/curves.png`` (stress–strain curves, as Fig. 6).
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from granfrac.config import Config, load_config
+from granfrac.errors import ConfigError, InputFileError, SimulationError
+from granfrac.progress import Progress, null_progress
+
+Scalar = bool | int | float | str | None
+Runner = Callable[[Config, Path], Any]
+
+SUMMARY = Path("report") / "summary.json"
+STATUS_DONE, STATUS_SKIPPED, STATUS_FAILED = "finished", "skipped", "failed"
+
+
+class SweepSpec(BaseModel):
+    """The sweep file, validated: unknown keys are refused."""
+
+    model_config = ConfigDict(extra="forbid", populate_by_name=False)
+
+    name: str = Field(min_length=1)
+    base: str = Field(min_length=1)
+    overrides: dict[str, Scalar] = Field(default_factory=dict, alias="set")
+    vary: dict[str, list[Scalar]]
+    repeats: int = Field(1, ge=1)
+    out: str | None = None
+
+    @field_validator("vary")
+    @classmethod
+    def _one_or_two_lists(cls, vary: dict[str, list]) -> dict[str, list]:
+        if not 1 <= len(vary) <= 2:
+            raise ValueError(f"expected one or two keys, got {len(vary)}")
+        for key, values in vary.items():
+            if key == "seed":
+                raise ValueError("seed is set by repeats, it cannot be varied")
+            if not values:
+                raise ValueError(f"{key}: expected a non-empty list of values")
+            if len({_text(v) for v in values}) != len(values):
+                raise ValueError(f"{key}: a value is given twice")
+            if any("/" in _text(v) or "\\" in _text(v) for v in values):
+                raise ValueError(f"{key}: values name folders, they cannot hold '/' or '\\'")
+        return vary
+
+
+@dataclass
+class PlannedRun:
+    """One run of the sweep: its varied values, seed, folder and resolved config."""
+
+    values: dict[str, Scalar]
+    seed: int
+    run_dir: Path
+    config: Config
+    status: str = ""
+    error: str = ""
+    summary: dict = field(default_factory=dict)
+
+    @property
+    def label(self) -> str:
+        """``key1=v1[,key2=v2]/seed<seed>``, the run's folder inside the sweep's."""
+        return run_label(self.values, self.seed)
+
+
+def run_label(values: dict[str, Scalar], seed: int) -> str:
+    """``key1=v1[,key2=v2]/seed<seed>``: where a run lives inside the sweep's folder."""
+    return ",".join(f"{key}={_text(value)}" for key, value in values.items()) + f"/seed{seed}"
+
+
+def run(
+    sweep_path: str | Path,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: Progress = null_progress,
+    runner: Runner | None = None,
+) -> Path:
+    """Run the sweep of ``sweep_path``; returns its output folder.
+
+    workers : processes of the local cluster (default 2). scheduler : address of a running Dask
+    scheduler to use instead. runner : ``runner(config, run_dir)`` runs one whole run (default
+    :func:`run_pipeline`); it must be importable by the workers.
+
+    Raises ConfigError for a bad sweep file or run config (before anything runs) and, after the
+    table and figures are written, SimulationError if some runs failed.
+    """
+    if workers is not None and scheduler is not None:
+        raise ConfigError("give either --workers or --scheduler, not both")
+    sweep_path = Path(sweep_path)
+    spec = load_sweep(sweep_path)
+    # Absolute, so that workers with another working folder write where they should.
+    out = Path(spec.out if spec.out is not None else Path("runs") / spec.name).resolve()
+    runs = plan_runs(spec, sweep_path, out)
+
+    pending = []
+    for planned in runs:
+        if (planned.run_dir / SUMMARY).is_file():
+            planned.status = STATUS_SKIPPED
+        else:
+            pending.append(planned)
+    if pending:
+        _submit(pending, workers, scheduler, runner or run_pipeline, progress, len(runs))
+    for planned in runs:
+        if planned.status != STATUS_FAILED:
+            planned.summary = _read_summary(planned)
+
+    out.mkdir(parents=True, exist_ok=True)
+    write_table(runs, out / "sweep.csv")
+    _draw(runs, list(spec.vary), out)
+    failed = [planned for planned in runs if planned.status == STATUS_FAILED]
+    if failed:
+        raise SimulationError(f"{len(failed)} of {len(runs)} runs failed, first "
+                              f"{failed[0].label}: {failed[0].error} "
+                              f"(see {out / 'sweep.csv'})")
+    return out
+
+
+def run_pipeline(config: Config, run_dir: Path) -> Path:
+    """The default runner: all four stages of one run, without progress display."""
+    from granfrac.stages import pipeline
+
+    return pipeline.run(config, Path(run_dir), null_progress)
+
+
+def load_sweep(path: Path) -> SweepSpec:
+    """Read and validate a sweep file; ConfigError naming the file and the key."""
+    try:
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such sweep file") from None
+    except yaml.YAMLError as err:
+        raise ConfigError(f"{path}: not valid YAML: {' '.join(str(err).split())}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping of keys (name, base, vary, ...)")
+    try:
+        return SweepSpec.model_validate(data)
+    except ValidationError as err:
+        problem = err.errors()[0]
+        key = ".".join(str(part) for part in problem["loc"]) or "(top level)"
+        raise ConfigError(f"{path}: {key}: {problem['msg']}") from None
+
+
+def plan_runs(spec: SweepSpec, sweep_path: Path, out: Path) -> list[PlannedRun]:
+    """Every run of the sweep with its validated config, in grid order then seed order."""
+    base = sweep_path.parent / spec.base
+    common = [f"{key}={_text(value)}" for key, value in spec.overrides.items()]
+    base_seed = load_config(base, overrides=common).seed
+    keys = list(spec.vary)
+    runs = []
+    for combination in itertools.product(*(spec.vary[key] for key in keys)):
+        values = dict(zip(keys, combination))
+        varied = [f"{key}={_text(value)}" for key, value in values.items()]
+        for seed in range(base_seed, base_seed + spec.repeats):
+            config = load_config(base, overrides=[*common, *varied, f"seed={seed}"])
+            runs.append(PlannedRun(values, seed, out / run_label(values, seed), config))
+    return runs
+
+
+def write_table(runs: list[PlannedRun], path: Path) -> Path:
+    """sweep.csv: varied values, seed, status, error, folder, then every scalar of the summary.
+
+    The folder is relative to the sweep's; nested summary keys are flattened with dots
+    (``solver.mean_iterations``).
+    """
+    rows = []
+    for planned in runs:
+        row = {**{key: _text(value) for key, value in planned.values.items()},
+               "seed": planned.seed, "status": planned.status, "error": planned.error,
+               "run_dir": planned.label}
+        row.update(_flatten(planned.summary))
+        rows.append(row)
+    columns = list(dict.fromkeys(name for row in rows for name in row))
+    with path.open("w", newline="", encoding="utf-8") as stream:
+        writer = csv.DictWriter(stream, fieldnames=columns)
+        writer.writeheader()
+        writer.writerows(rows)
+    return path
+
+
+def _submit(pending: list[PlannedRun], workers: int | None, scheduler: str | None,
+            runner: Runner, progress: Progress, n_runs: int) -> None:
+    """Run ``pending`` as Dask tasks; set each run's status and error as it ends."""
+    from distributed import Client, LocalCluster, as_completed
+
+    cluster = None
+    if scheduler is None:
+        cluster = LocalCluster(n_workers=workers or 2, threads_per_worker=1,
+                               dashboard_address=None)
+    try:
+        with Client(scheduler or cluster) as client:
+            futures = {client.submit(runner, planned.config, planned.run_dir, pure=False,
+                                     key=f"granfrac-{planned.label}"): planned
+                       for planned in pending}
+            n_done, n_failed = n_runs - len(pending), 0
+            progress("sweep", n_done, n_runs, failed=n_failed)
+            for future in as_completed(futures):
+                planned = futures[future]
+                try:
+                    future.result()
+                    planned.status = STATUS_DONE
+                except Exception as err:  # noqa: BLE001 - any failure of a run is recorded
+                    planned.status, planned.error = STATUS_FAILED, _one_line(err)
+                    n_failed += 1
+                n_done += 1
+                progress("sweep", n_done, n_runs, failed=n_failed)
+    finally:
+        if cluster is not None:
+            cluster.close()
+
+
+def _read_summary(planned: PlannedRun) -> dict:
+    """The run's summary.json; a finished run without one is marked failed."""
+    path = planned.run_dir / SUMMARY
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (FileNotFoundError, json.JSONDecodeError) as err:
+        planned.status, planned.error = STATUS_FAILED, f"no readable {SUMMARY}: {err}"
+        return {}
+
+
+def _draw(runs: list[PlannedRun], keys: list[str], out: Path) -> None:
+    """sweep.png and curves.png from the runs that have a summary."""
+    from granfrac.io.load import read_load
+    from granfrac.report import figures
+    from granfrac.report.summary import axial_stress
+
+    good = [planned for planned in runs if planned.status != STATUS_FAILED]
+    groups = {}
+    for planned in good:
+        groups.setdefault(tuple(_value(planned.config, key) for key in keys), []).append(planned)
+    moduli = {values: [p.summary.get("young_modulus") for p in members]
+              for values, members in groups.items()}
+    figures.plot_modulus_sweep(keys, moduli, out / "sweep.png")
+    curves = {}
+    for values, members in groups.items():
+        curves[values] = []
+        for planned in members:
+            try:
+                series = read_load(planned.run_dir / "load.h5").series
+            except InputFileError:
+                continue
+            curves[values].append((series["strain"], axial_stress(series)))
+    figures.plot_sweep_curves(keys, curves, out / "curves.png")
+
+
+def _value(config: Config, key: str) -> Any:
+    """The value of a dotted key in a resolved config."""
+    node: Any = config
+    for part in key.split("."):
+        node = getattr(node, part)
+    return node
+
+
+def _flatten(summary: dict, prefix: str = "") -> dict[str, Any]:
+    """Scalars of a nested dict, keyed by dotted paths; lists are left out."""
+    flat = {}
+    for key, value in summary.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            flat.update(_flatten(value, f"{name}."))
+        elif not isinstance(value, (list, tuple)):
+            flat[name] = value
+    return flat
+
+
+def _text(value: Scalar) -> str:
+    """A value as a YAML scalar of a ``--set`` override and in a folder name."""
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return str(value)
+
+
+def _one_line(err: BaseException) -> str:
+    return " ".join(f"{type(err).__name__}: {err}".split())
+
