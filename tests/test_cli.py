@@ -167,7 +167,7 @@ def test_a_bad_config_exits_2_naming_the_key_before_the_stage_runs(stage, write_
     args = [command, str(write_config(text))] + (["--set", override] if override else [])
     result = _invoke(*args)
     assert result.exit_code == 2
-    assert f"error: " in result.output and expected in result.output
+    assert "error: " in result.output and expected in result.output
     assert "Traceback" not in result.output
     assert stage.calls == []
 

@@ -42,6 +42,12 @@ class _Commands(click.Group):
     def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
         return self.commands.get(name) if name in _MODULES and _available(name) else None
 
+    def resolve_command(self, ctx: click.Context, args: list[str]):
+        if args and args[0] in _MODULES and not _available(args[0]):
+            ctx.fail(f"No such command '{args[0]}' (its module {_MODULES[args[0]]} is missing "
+                     "or empty).")
+        return super().resolve_command(ctx, args)
+
     def invoke(self, ctx: click.Context):
         try:
             return super().invoke(ctx)
@@ -64,7 +70,8 @@ def _available(command: str) -> bool:
     return spec is not None and spec.origin is not None and os.path.getsize(spec.origin) > 0
 
 
-@click.group(name="granfrac", cls=_Commands, context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(name="granfrac", cls=_Commands,
+             context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, "--version", prog_name="granfrac")
 @click.option("--debug", is_flag=True, help="Show the traceback of an error.")
 def cli(debug: bool) -> None:
@@ -94,7 +101,11 @@ _run_dir_argument = click.argument("run_dir", required=False,
 @_out_option
 @_set_option
 def pack(config: Path, out: Path | None, overrides: tuple[str, ...]) -> None:
-    """Deposit, compact and smooth grains: CONFIG.yaml -> RUN_DIR/pack.h5."""
+    """Pack grains: CONFIG.yaml -> RUN_DIR/pack.h5.
+
+    Deposit discs under gravity, turn them into polygons, compact them to the target solid
+    fraction, smooth the top and bottom faces and rescale to unit mean diameter and mass.
+    """
     cfg = _load_config(config, overrides)
     _run(lambda progress: _stage("pack").run(cfg, out or RUNS / cfg.name, progress))
 
@@ -102,7 +113,11 @@ def pack(config: Path, out: Path | None, overrides: tuple[str, ...]) -> None:
 @cli.command()
 @_run_dir_argument
 def bond(run_dir: Path | None) -> None:
-    """Build the cohesive bond network: RUN_DIR/pack.h5 -> RUN_DIR/bonds.h5."""
+    """Bond the grains: RUN_DIR/pack.h5 -> RUN_DIR/bonds.h5.
+
+    Delaunay network of the grain centres, cohesion points and spring-damper parameters,
+    optional reduction of the coordination; the lateral walls are removed.
+    """
     run_dir = _pick_run_dir(run_dir)
     _run(lambda progress: _stage("bond").run(run_dir, progress))
 
@@ -111,7 +126,11 @@ def bond(run_dir: Path | None) -> None:
 @_run_dir_argument
 @click.option("--resume", is_flag=True, help="Continue from the last checkpoint.")
 def load(run_dir: Path | None, resume: bool) -> None:
-    """Compress the bonded sample until it breaks: -> RUN_DIR/load.h5 (bonds first if needed)."""
+    """Compress until failure: -> RUN_DIR/load.h5.
+
+    Uniaxial compression by the top wall, the bottom wall fixed, until the stress has dropped
+    after its peak or the maximum strain is reached. Runs `bond` first if bonds.h5 is missing.
+    """
     run_dir = _pick_run_dir(run_dir)
     _run(lambda progress: _stage("load").run(run_dir, progress, resume=resume))
 
@@ -119,7 +138,7 @@ def load(run_dir: Path | None, resume: bool) -> None:
 @cli.command()
 @_run_dir_argument
 def report(run_dir: Path | None) -> None:
-    """Figures and summary.json of a loaded run: -> RUN_DIR/report/."""
+    """Figures and summary.json: -> RUN_DIR/report/."""
     run_dir = _pick_run_dir(run_dir)
     _run(lambda progress: _stage("report").run(run_dir, progress))
 
@@ -129,7 +148,7 @@ def report(run_dir: Path | None) -> None:
 @_out_option
 @_set_option
 def run(config: Path, out: Path | None, overrides: tuple[str, ...]) -> None:
-    """pack, bond, load and report, in order: CONFIG.yaml -> RUN_DIR/."""
+    """pack, bond, load and report in one go: CONFIG.yaml -> RUN_DIR/."""
     cfg = _load_config(config, overrides)
     _run(lambda progress: _stage("run").run(cfg, out or RUNS / cfg.name, progress))
 
@@ -139,7 +158,10 @@ def run(config: Path, out: Path | None, overrides: tuple[str, ...]) -> None:
 @click.option("--workers", type=click.IntRange(min=1), help="Local Dask workers.")
 @click.option("--scheduler", metavar="ADDRESS", help="Address of a running Dask scheduler.")
 def sweep(sweep_file: Path, workers: int | None, scheduler: str | None) -> None:
-    """Many runs of one config with one or two keys varied, on Dask: SWEEP.yaml."""
+    """Many runs varying one or two keys, on Dask: SWEEP.yaml.
+
+    A local cluster by default (--workers sets its size), or the scheduler at ADDRESS.
+    """
     if workers is not None and scheduler is not None:
         raise click.UsageError("give --workers or --scheduler, not both")
     _run(lambda progress: _stage("sweep").run(sweep_file, workers, scheduler, progress))
@@ -150,7 +172,7 @@ def sweep(sweep_file: Path, workers: int | None, scheduler: str | None) -> None:
 @click.option("--format", "fmt", type=click.Choice(["xdmf"]), default="xdmf", show_default=True,
               help="File format.")
 def export(run_dir: Path | None, fmt: str) -> None:
-    """Write a run's snapshots for ParaView: -> RUN_DIR/export/."""
+    """Write the snapshots of a run as files for ParaView."""
     run_dir = _pick_run_dir(run_dir)
     _run(lambda progress: _stage("export").run(run_dir, fmt, progress))
 

@@ -55,9 +55,10 @@ class Deposit(_Section):
 class Compaction(_Section):
     target_solid_fraction: float = Field(0.84, gt=0, lt=1)
     wall_velocity: float = Field(5e-3, gt=0)
-    mix_every: int = Field(2000, ge=0)
+    mix_every: int = Field(500, ge=0)
     mix_steps: int = Field(100, ge=1)
     mix_velocity: float = Field(0.05, ge=0)
+    mu: float = Field(0.0, ge=0)
     max_steps: int = Field(200000, ge=1)
 
 
@@ -135,7 +136,8 @@ class Config(_Section):
     def _empty_sections_take_defaults(cls, data: Any) -> Any:
         # ``cohesion:`` with nothing under it reads as null: it means "all defaults".
         if isinstance(data, dict):
-            return {k: {} if v is None and k in _section_models(cls) else v for k, v in data.items()}
+            groups = _section_models(cls)
+            return {k: {} if v is None and k in groups else v for k, v in data.items()}
         return data
 
     @field_validator("name")
@@ -202,7 +204,8 @@ def _parse_override(override: str) -> tuple[str, Any]:
     try:
         value = yaml.load(raw, Loader=_Loader)
     except yaml.YAMLError as err:
-        raise ConfigError(f"--set {override}: the value is not valid YAML: {_yaml_problem(err)}") from None
+        raise ConfigError(f"--set {override}: the value is not valid YAML: "
+                          f"{_yaml_problem(err)}") from None
     if isinstance(value, (dict, list)):
         raise ConfigError(f"--set {override}: the value must be a single number, word or null")
     return key, value
@@ -252,25 +255,24 @@ def _describe(err: ValidationError, source: str, sources: dict[str, str]) -> str
 
 
 def _problem_line(problem: dict) -> tuple[str, str]:
+    """The dotted key of a pydantic problem, and its message without the source."""
     loc = [str(part) for part in problem["loc"]]
-    model: type[BaseModel] = Config
+    models: list[type[BaseModel] | None] = [Config]  # models[k]: the group holding loc[k]
     path: list[str] = []
     for part in loc:
-        field = model.model_fields.get(part) if model is not None else None
-        if field is None:
+        group = models[-1]
+        if group is None or part not in group.model_fields:
             break
         path.append(part)
-        model = field.annotation if _is_model(field.annotation) else None
+        annotation = group.model_fields[part].annotation
+        models.append(annotation if _is_model(annotation) else None)
     if problem["type"] in ("extra_forbidden", "invalid_key"):
         key = ".".join(loc)
-        parent = model if model is not None else Config
-        return key, f"{key}: unknown key{_suggestion(parent, path, loc[len(path)])}"
+        group = models[len(path)] or Config
+        return key, f"{key}: unknown key{_suggestion(group, path, loc[len(path)])}"
     key = ".".join(path)
-    parent: type[BaseModel] = Config
-    for part in path[:-1]:
-        parent = parent.model_fields[part].annotation
-    allowed = _allowed(path[-1], parent.model_fields[path[-1]])
-    return key, f"{key} = {problem['input']!r}: expected {allowed}"
+    field = models[len(path) - 1].model_fields[path[-1]]
+    return key, f"{key} = {problem['input']!r}: expected {_allowed(path[-1], field)}"
 
 
 def _overlap(a: str, b: str) -> bool:

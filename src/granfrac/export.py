@@ -9,7 +9,8 @@
   number of broken cohesive interactions of the grain);
 - ``bonds.xdmf``: one grid per snapshot, each cohesive interaction (a row of bonds.h5) as a line
   between the centres of its two grains. Cell fields: ``broken`` (0 or 1) and ``pair_id``. The
-  two interactions of a pair share one line; ``broken`` of that line is drawn from either;
+  two interactions of a pair are two coincident lines: threshold on ``broken`` to see the
+  broken ones alone;
 - ``data.h5``: the arrays both XML files point to. Topologies and fixed fields are written once
   and shared by every grid; points and changing fields are written per snapshot.
 
@@ -44,49 +45,53 @@ def run(run_dir: str | Path, fmt: str, progress: Progress = null_progress) -> Pa
     if fmt not in FORMATS:
         raise ConfigError(f"--format {fmt}: expected one of {', '.join(FORMATS)}")
     run_dir = Path(run_dir)
-    pack = read_pack(run_dir / "pack.h5")
+    bodies = read_pack(run_dir / "pack.h5").bodies
     bonds = read_bonds(run_dir / "bonds.h5").bonds
     load = read_load(run_dir / "load.h5")
     out = run_dir / EXPORT_DIR
-    n_snapshots = len(load.snapshots)
 
-    triangles, owner = fan_triangles(grain_outlines(pack.bodies, pack.bodies.center,
-                                                    pack.bodies.angle)[1])
+    _, offsets = grain_outlines(bodies, bodies.center, bodies.angle)
+    triangles, owner = fan_triangles(offsets)
+    fixed = {"grains/triangles": triangles, "grains/grain_id": owner,
+             "bonds/lines": np.column_stack((bonds.i, bonds.j)).astype(np.int64),
+             "bonds/pair_id": bonds.pair.astype(np.int64)}
     grains = _Collection("grains", "Triangle", "/grains/triangles", triangles.shape)
-    lines = np.column_stack((bonds.i, bonds.j)).astype(np.int64)
-    links = _Collection("bonds", "Polyline", "/bonds/lines", lines.shape)
+    links = _Collection("bonds", "Polyline", "/bonds/lines", fixed["bonds/lines"].shape)
     with atomic_write(out / DATA_FILE, "export", load.config_yaml, load.seed,
                       parent=run_dir / "load.h5") as h5:
-        for name, values in (("grains/triangles", triangles),
-                             ("grains/grain_id", owner),
-                             ("bonds/lines", lines),
-                             ("bonds/pair_id", bonds.pair.astype(np.int64))):
+        for name, values in fixed.items():
             h5.create_dataset(name, data=values)
         for k, snapshot in enumerate(load.snapshots):
-            vertices, _ = grain_outlines(pack.bodies, snapshot.center, snapshot.angle)
-            broken = np.asarray(snapshot.broken, dtype=bool)
-            n_broken = (np.bincount(bonds.i[broken], minlength=pack.bodies.n)
-                        + np.bincount(bonds.j[broken], minlength=pack.bodies.n))
-            step = {
-                "vertices": vertices,
-                "angle": np.asarray(snapshot.angle, dtype=np.float64)[owner],
-                "n_broken": n_broken.astype(np.int64)[owner],
-                "center": np.asarray(snapshot.center, dtype=np.float64),
-                "broken": broken.astype(np.int64),
-            }
-            for name, values in step.items():
-                h5.create_dataset(f"snapshots/{k:05d}/{name}", data=values)
-            grains.add(snapshot.time, f"/snapshots/{k:05d}/vertices", vertices.shape,
+            group = f"/snapshots/{k:05d}"
+            arrays = _snapshot_arrays(bodies, bonds, snapshot, owner)
+            for name, values in arrays.items():
+                h5.create_dataset(f"{group}/{name}", data=values)
+            grains.add(snapshot.time, f"{group}/vertices", arrays["vertices"].shape,
                        {"grain_id": ("/grains/grain_id", owner),
-                        "angle": (f"/snapshots/{k:05d}/angle", step["angle"]),
-                        "n_broken": (f"/snapshots/{k:05d}/n_broken", step["n_broken"])})
-            links.add(snapshot.time, f"/snapshots/{k:05d}/center", step["center"].shape,
-                      {"broken": (f"/snapshots/{k:05d}/broken", step["broken"]),
-                       "pair_id": ("/bonds/pair_id", bonds.pair.astype(np.int64))})
-            progress("export", k + 1, n_snapshots)
+                        "angle": (f"{group}/angle", arrays["angle"]),
+                        "n_broken": (f"{group}/n_broken", arrays["n_broken"])})
+            links.add(snapshot.time, f"{group}/center", arrays["center"].shape,
+                      {"broken": (f"{group}/broken", arrays["broken"]),
+                       "pair_id": ("/bonds/pair_id", fixed["bonds/pair_id"])})
+            progress("export", k + 1, len(load.snapshots))
     grains.write(out / "grains.xdmf")
     links.write(out / "bonds.xdmf")
     return out
+
+
+def _snapshot_arrays(bodies, bonds, snapshot, owner: np.ndarray) -> dict[str, np.ndarray]:
+    """The arrays of one snapshot: grain outlines and per-triangle fields, centres, broken."""
+    vertices, _ = grain_outlines(bodies, snapshot.center, snapshot.angle)
+    broken = np.asarray(snapshot.broken, dtype=bool)
+    n_broken = (np.bincount(bonds.i[broken], minlength=bodies.n)
+                + np.bincount(bonds.j[broken], minlength=bodies.n))
+    return {
+        "vertices": vertices,
+        "angle": np.asarray(snapshot.angle, dtype=np.float64)[owner],
+        "n_broken": n_broken.astype(np.int64)[owner],
+        "center": np.asarray(snapshot.center, dtype=np.float64),
+        "broken": broken.astype(np.int64),
+    }
 
 
 def fan_triangles(offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -46,6 +46,7 @@ class SyntheticRun:
     stress: np.ndarray
     snapshot_records: list[int]
     broken: list[np.ndarray]
+    expected: dict  # what summary.json must say, by key (nested keys dotted)
 
 
 def curve(strain: np.ndarray) -> np.ndarray:
@@ -111,11 +112,13 @@ def write_synthetic_run(run_dir: Path) -> SyntheticRun:
     n = bodies.n
     width, height = 1.3 * COLUMNS, 1.3 * ROWS
     walls = box_walls(0.0, width, 0.0, height)
+    loading_walls = walls.copy()
+    loading_walls.active[2:] = False  # the bond stage removes the lateral walls
     pack = write_pack(run_dir / "pack.h5", bodies, walls, config_yaml, SEED,
                       {"solid_fraction": float(bodies.mass.sum() / (width * height)),
                        "aspect_ratio": height / width})
     bonds = delaunay_bonds(bodies)
-    bonds_path = write_bonds(run_dir / "bonds.h5", bonds, walls, config_yaml, SEED, pack,
+    bonds_path = write_bonds(run_dir / "bonds.h5", bonds, loading_walls, config_yaml, SEED, pack,
                              {"coordination": 2 * (bonds.n // 2) / n})
 
     d_strain = PEAK_STRAIN / N_RECORDS_TO_PEAK
@@ -141,7 +144,9 @@ def write_synthetic_run(run_dir: Path) -> SyntheticRun:
         broken = np.zeros(bonds.n, dtype=bool)
         broken[order[: int(series["n_broken"][r])]] = True
         center = bodies.center * np.array([1.0, 1.0 - strain[r]])
-        snapshots.append(_snapshot(bodies, bonds, center, broken, r, series, walls))
+        wall_point = walls.point.copy()
+        wall_point[WALL_TOP, 1] = height * (1.0 - strain[r])
+        snapshots.append(_snapshot(bodies, bonds, center, broken, r, series, wall_point))
         broken_sets.append(broken)
 
     attrs = {"n_particles": n, "sample_width": width, "sample_height": height,
@@ -151,10 +156,19 @@ def write_synthetic_run(run_dir: Path) -> SyntheticRun:
              "max_residual": MAX_RESIDUAL}
     write_load(run_dir / "load.h5", series, snapshots, {"velocity": np.zeros((n, 3))},
                config_yaml, SEED, bonds_path, attrs)
-    return SyntheticRun(run_dir, n, bonds.n, strain, stress, records, broken_sets)
+    expected = {
+        "n_particles": n, "solid_fraction": float(bodies.mass.sum() / (width * height)),
+        "coordination": 2 * (bonds.n // 2) / n, "young_modulus": MODULUS,
+        "peak_stress": PEAK_STRESS, "peak_strain": PEAK_STRAIN,
+        "broken_fraction_at_peak": BROKEN_AT_PEAK, "broken_fraction_final": BROKEN_FINAL,
+        "steps": attrs["steps"], "wall_time_s": WALL_TIME_S, "quasi_static_mismatch": MISMATCH,
+        "solver.mean_iterations": MEAN_ITERATIONS, "solver.max_residual": MAX_RESIDUAL,
+        "solver.non_converged_steps": NON_CONVERGED,
+    }
+    return SyntheticRun(run_dir, n, bonds.n, strain, stress, records, broken_sets, expected)
 
 
-def _snapshot(bodies, bonds, center, broken, r, series, walls) -> Snapshot:
+def _snapshot(bodies, bonds, center, broken, r, series, wall_point) -> Snapshot:
     """Contacts: every bonded pair, plus the bottom and top rows of grains on their walls."""
     n = bodies.n
     pair_rows = np.unique(bonds.pair, return_index=True)[1]
@@ -171,7 +185,7 @@ def _snapshot(bodies, bonds, center, broken, r, series, walls) -> Snapshot:
         broken=broken, contact_i=np.concatenate([ci, wall_i]),
         contact_j=np.concatenate([cj, bottom, top]),
         contact_normal=np.concatenate([normal, wall_normal]),
-        contact_rn=np.full(len(ci) + 2 * COLUMNS, 1e-4), wall_point=walls.point,
+        contact_rn=np.full(len(ci) + 2 * COLUMNS, 1e-4), wall_point=wall_point,
     )
 
 

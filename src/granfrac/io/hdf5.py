@@ -109,15 +109,14 @@ def read_stage(path: str | Path, stage: str) -> Iterator[h5py.File]:
 
 def read_header(f: h5py.File) -> Header:
     """The provenance attributes of an open file."""
-    attrs = f.attrs
+    optional = {name: _plain(f.attrs[name]) if name in f.attrs else None
+                for name in ("parent", "parent_sha256")}
     return Header(stage=require_attr(f, "stage"),
                   format_version=require_attr(f, "format_version"),
                   granfrac_version=require_attr(f, "granfrac_version"),
                   seed=require_attr(f, "seed"),
                   created=require_attr(f, "created"),
-                  config_yaml=require_attr(f, "config"),
-                  parent=_plain(attrs["parent"]) if "parent" in attrs else None,
-                  parent_sha256=_plain(attrs["parent_sha256"]) if "parent_sha256" in attrs else None)
+                  config_yaml=require_attr(f, "config"), **optional)
 
 
 def stage_attrs(f: h5py.File) -> dict[str, Any]:

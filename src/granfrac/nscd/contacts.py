@@ -5,6 +5,10 @@ start of the step and g* = g + h (1 - θ) u_n(v) the predicted gap:
 
 - inelastic (e = 0): if g* > 0 the contact may close but not overlap, u_n⁺ >= -g* / (h θ);
   if g* <= 0 it may not push out, u_n⁺ >= 0 (no energy is created);
+- an existing overlap (g* < 0) may be removed at a rate: u_n⁺ >= β (-g*) / (h θ) with the
+  ``overlap_relaxation`` β in [0, 1) (0 by default: no push-out velocity, no energy created;
+  the pack stage uses a small β so that its packings do not keep the θ-method's impact
+  overlaps of up to h (1 - θ) |u_n|);
 - Newton restitution (e > 0): the contact acts once it is predicted closed (g* <= 0), with
   u_n⁺ >= -e min(u_n⁻, 0). For θ = ½ and e = 1 the end-of-step gap then equals the starting one,
   so elastic shocks neither gain nor lose energy.
@@ -25,7 +29,7 @@ INACTIVE = -np.inf
 
 @njit(cache=True)
 def assemble_contacts(n_contacts, c_i, c_j, c_normal, c_point, c_gap, q, v, inv_m, h, theta,
-                      restitution, c_ri, c_rj, c_w, c_unmin):
+                      restitution, relaxation, c_ri, c_rj, c_w, c_unmin):
     """Lever arms, Delassus blocks and Signorini bounds of the contacts at the start of a step.
 
     q, v: (n_rows, 3) start-of-step coordinates and velocities; inv_m (n_rows, 3).
@@ -48,7 +52,7 @@ def assemble_contacts(n_contacts, c_i, c_j, c_normal, c_point, c_gap, q, v, inv_
         if restitution > 0.0:
             c_unmin[c] = -restitution * min(un, 0.0) if g_star <= 0.0 else INACTIVE
         else:
-            c_unmin[c] = -g_star / (h * theta) if g_star > 0.0 else 0.0
+            c_unmin[c] = -(1.0 if g_star > 0.0 else relaxation) * g_star / (h * theta)
 
 
 @njit(cache=True)

@@ -19,7 +19,8 @@ from granfrac.nscd.contacts import assemble_contacts
 from granfrac.nscd.integrate import (free_velocities, kinetic_energy, update_positions,
                                      world_vertices)
 from granfrac.nscd.solver import solve_interactions
-from granfrac.state import BondSet, Bodies, Walls
+from granfrac.state import (WALL_BOTTOM, WALL_LEFT, WALL_RIGHT, WALL_TOP, BondSet, Bodies,
+                            Walls)
 
 
 @dataclass
@@ -35,6 +36,7 @@ class StepParameters:
     mu_pp: float = 0.3
     mu_pw: float = 0.5
     restitution: float = 0.0
+    overlap_relaxation: float = 0.0
     gravity: tuple[float, float] = (0.0, 0.0)
     implicit_bonds: bool = True
 
@@ -169,7 +171,8 @@ class Engine:
         # Assemble: local frames, Delassus blocks, Signorini bounds, bond constants.
         np.copyto(self.v_start, self.v)
         assemble_contacts(nc, self.c_i, self.c_j, self.c_normal, self.c_point, self.c_gap,
-                          self.q, self.v_start, self.inv_m, h, theta, p.restitution, self.c_ri,
+                          self.q, self.v_start, self.inv_m, h, theta, p.restitution,
+                          p.overlap_relaxation, self.c_ri,
                           self.c_rj, self.c_w, self.c_unmin)
         nbond = self.bonds.n
         bk = bond_kernels
@@ -243,6 +246,12 @@ class Engine:
     def wall_normal_forces(self) -> np.ndarray:
         """Normal force of each wall on the grains over the last step (compression > 0): (W,)."""
         return np.einsum("wk,wk->w", self.wall_forces(), self.wall_normal)
+
+    def box_size(self) -> tuple[float, float]:
+        """(width, height) between the left/right and bottom/top walls of a four-wall box."""
+        nb = self.n_bodies
+        return (float(self.q[nb + WALL_RIGHT, 0] - self.q[nb + WALL_LEFT, 0]),
+                float(self.q[nb + WALL_TOP, 1] - self.q[nb + WALL_BOTTOM, 1]))
 
     def bodies(self) -> Bodies:
         """The grains' current state as a Bodies container (copies)."""

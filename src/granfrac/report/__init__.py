@@ -32,39 +32,59 @@ def run(run_dir: str | Path, progress: Progress = null_progress) -> Path:
     pack = read_pack(run_dir / "pack.h5")
     bonds = read_bonds(run_dir / "bonds.h5")
     load = read_load(run_dir / "load.h5")
-    progress("report", 1, 5)
-
-    series = load.series
-    strain = series["strain"]
-    stages = select_stages(series, load.snapshots)
-    figures.plot_stress_strain(strain, series["stress_top"], series["stress_bottom"],
-                               series["broken_fraction"],
-                               fit_young_modulus(strain, axial_stress(series)), stages,
-                               out / "stress_strain.png")
-    progress("report", 2, 5)
-
-    pair_i, pair_j = bonds.bonds.i, bonds.bonds.j
-    outlines, segments = [], []
-    for stage in stages:
-        snapshot = load.snapshots[stage.snapshot]
-        outlines.append(split_outlines(*grain_outlines(pack.bodies, snapshot.center,
-                                                       snapshot.angle)))
-        broken = np.asarray(snapshot.broken, dtype=bool)
-        segments.append(np.stack((snapshot.center[pair_i[broken]],
-                                  snapshot.center[pair_j[broken]]), axis=1))
-    figures.plot_broken_maps(outlines, segments, stages, bonds.bonds.n, out / "broken_maps.png")
-    progress("report", 3, 5)
-
-    k, contact_angle = first_contact_angles(load.snapshots, pack.bodies.n)
-    source = (f"snapshot {k}, ε = {load.snapshots[k].strain:.2e}" if k is not None
-              else "no snapshot has grain–grain contacts")
-    figures.plot_orientations(bond_angles(pack.bodies.center, bonds.bonds), contact_angle,
-                              source, out / "orientations.png")
-    progress("report", 4, 5)
-
+    stages = select_stages(load.series, load.snapshots)
+    _draw_curve(load.series, stages, out / "stress_strain.png")
+    progress("report", 1, 4)
+    _draw_maps(pack.bodies, bonds, load.snapshots, stages, out / "broken_maps.png")
+    progress("report", 2, 4)
+    _draw_orientations(pack.bodies, bonds.bonds, load.snapshots, out / "orientations.png")
+    progress("report", 3, 4)
     write_summary(summarize(pack, bonds, load), out / "summary.json")
-    progress("report", 5, 5)
+    progress("report", 4, 4)
     return out
+
+
+def _draw_curve(series: dict, stages: list, path: Path) -> None:
+    strain = series["strain"]
+    fit = fit_young_modulus(strain, axial_stress(series))
+    figures.plot_stress_strain(strain, series["stress_top"], series["stress_bottom"],
+                               series["broken_fraction"], fit, stages, path)
+
+
+def _draw_maps(bodies, bonds, snapshots: list, stages: list, path: Path) -> None:
+    outlines, segments, walls = [], [], []
+    for stage in stages:
+        snapshot = snapshots[stage.snapshot]
+        vertices, offsets = grain_outlines(bodies, snapshot.center, snapshot.angle)
+        outlines.append(split_outlines(vertices, offsets))
+        broken = np.asarray(snapshot.broken, dtype=bool)
+        segments.append(np.stack((snapshot.center[bonds.bonds.i[broken]],
+                                  snapshot.center[bonds.bonds.j[broken]]), axis=1))
+        active = np.asarray(bonds.walls.active, dtype=bool)
+        walls.append(wall_segments(snapshot.wall_point[active], bonds.walls.normal[active],
+                                   vertices))
+    figures.plot_broken_maps(outlines, segments, walls, stages, bonds.bonds.n, path)
+
+
+def _draw_orientations(bodies, bonds, snapshots: list, path: Path) -> None:
+    k, contact_angle = first_contact_angles(snapshots, bodies.n)
+    source = (f"snapshot {k}, ε = {snapshots[k].strain:.2e}" if k is not None
+              else "no snapshot has grain–grain contacts")
+    figures.plot_orientations(bond_angles(bodies.center, bonds), contact_angle, source, path)
+
+
+def wall_segments(point: np.ndarray, normal: np.ndarray, vertices: np.ndarray) -> np.ndarray:
+    """(W, 2, 2) the part of each wall line that faces the grains.
+
+    point, normal : (W, 2) a point of each wall and its unit normal. vertices : (M, 2) the
+    grains' outline vertices; each wall is drawn over their extent along it.
+    """
+    tangent = np.column_stack((-normal[:, 1], normal[:, 0]))
+    along = vertices @ tangent.T  # (M, W)
+    base = np.sum(point * tangent, axis=1)
+    start = point + (along.min(axis=0) - base)[:, None] * tangent
+    end = point + (along.max(axis=0) - base)[:, None] * tangent
+    return np.stack((start, end), axis=1)
 
 
 def bond_angles(center: np.ndarray, bonds) -> np.ndarray:

@@ -80,6 +80,7 @@ def plot_stress_strain(
 def plot_broken_maps(
     outlines: list[list[np.ndarray]],
     segments: list[np.ndarray],
+    walls: list[np.ndarray],
     stages: list[Stage],
     n_interactions: int,
     path: Path,
@@ -88,23 +89,26 @@ def plot_broken_maps(
 
     outlines : per stage, one (m, 2) world polygon per grain.
     segments : per stage, (k, 2, 2) segments joining the centres of the broken interactions'
-        grains. n_interactions : total number of cohesive interactions, for the share.
+        grains. walls : per stage, (w, 2, 2) segments of the walls that load the sample.
+    n_interactions : total number of cohesive interactions, for the share.
     """
-    fig = Figure(figsize=(15.0, 5.8), layout="constrained")
-    axes = fig.subplots(1, len(stages), sharex=True, sharey=True)
-    for ax, polygons, lines, stage in zip(np.atleast_1d(axes), outlines, segments, stages):
+    fig = Figure(figsize=(15.0, 6.0), layout="compressed")
+    axes = fig.subplots(1, len(stages))
+    for ax, polygons, lines, plates, stage in zip(np.atleast_1d(axes), outlines, segments,
+                                                  walls, stages):
         ax.add_collection(PolyCollection(polygons, facecolors=GREY, edgecolors="0.6",
                                          linewidths=0.3))
+        ax.add_collection(LineCollection(plates, colors="0.2", linewidths=3.0))
         ax.add_collection(LineCollection(lines, colors=RED, linewidths=1.2))
         ax.autoscale_view()
         ax.set_aspect("equal")
-        ax.set_xticks([])
-        ax.set_yticks([])
+        ax.set_axis_off()
         share = len(lines) / n_interactions if n_interactions else 0.0
         ax.set_title(f"({stage.label}) {stage.name}\nε = {stage.strain:.2e}, "
                      f"σ/E = {stage.stress:.2e}\nbroken: {len(lines)} ({share:.1%})",
                      fontsize="medium")
-    fig.suptitle("Broken cohesive interactions (red) at four stages of the compression")
+    fig.suptitle("Broken cohesive interactions (red) at four stages of the compression; "
+                 "dark bars: loading walls", fontsize="large")
     return save(fig, path)
 
 
@@ -118,7 +122,8 @@ def plot_orientations(
     [0, π) and mirrored onto [π, 2π). The dashed circle is the isotropic share 1/ROSE_BINS.
     contact_source : which snapshot the contacts come from, for the title.
     """
-    fig = Figure(figsize=(11.0, 5.8), layout="constrained")
+    fig = Figure(figsize=(11.0, 6.4), layout="constrained")
+    fig.get_layout_engine().set(h_pad=0.2, w_pad=0.3)
     panels = (("(a) cohesive interactions (bonds.h5)", bond_angle),
               (f"(b) contacts ({contact_source})", contact_angle))
     width = np.pi / ROSE_BINS
@@ -132,9 +137,9 @@ def plot_orientations(
                    edgecolor="white", linewidth=0.5)
         ax.plot(ring, np.full_like(ring, 1.0 / ROSE_BINS), color="black", ls="--", lw=1.0)
         ax.set_title(f"{title}\nn = {np.size(angle)}; share per {180 / ROSE_BINS:.0f}° bin, "
-                     "dashed: isotropic", fontsize="medium")
-        ax.set_rlabel_position(100)
-        ax.tick_params(axis="y", labelsize="small")
+                     "dashed: isotropic", fontsize="medium", pad=16)
+        ax.set_rlabel_position(22.5)
+        ax.tick_params(axis="y", labelsize="x-small", labelcolor="0.35")
     fig.suptitle("Orientation distributions of the normal unit vector n")
     return save(fig, path)
 

@@ -23,6 +23,9 @@ from granfrac.stages.guards import check_step
 from granfrac.stages.sample import box_size
 from granfrac.state import WALL_BOTTOM, WALL_LEFT, WALL_RIGHT, WALL_TOP, Bodies, Walls
 
+# Steps of the final relaxation: each removes a share PACK_OVERLAP_RELAXATION of the overlaps.
+RELAX_STEPS = 200
+
 
 def wall_speeds(width: float, height: float, final_width: float, final_height: float,
                 speed: float) -> tuple[float, float, int]:
@@ -59,53 +62,78 @@ def _mix(engine: Engine, config: Config, rng: np.random.Generator) -> None:
     engine.v[:nb] = 0.0
 
 
-def compact(bodies: Bodies, walls: Walls, config: Config, rng: np.random.Generator,
+def final_box(grain_area: float, config: Config) -> tuple[float, float]:
+    """(width, height) at the end of compaction.
+
+    The width is the target's, W_f = sqrt(A / (φ α)); the height keeps ``smoothing.depth`` above
+    α W_f at the top and the bottom, which smoothing then cuts away (pack phase 6).
+    """
+    width = np.sqrt(grain_area / (config.compaction.target_solid_fraction * config.box.aspect_ratio))
+    return width, config.box.aspect_ratio * width + 2.0 * config.smoothing.depth
+
+
+def compact(bodies: Bodies, walls: Walls, config: Config, final_width: float,
+            final_height: float, rng: np.random.Generator,
             progress: Progress) -> tuple[Bodies, Walls, dict]:
-    """Compact to the target solid fraction; return (bodies at rest, walls, stats)."""
+    """Compact to the box (final_width, final_height); return (bodies at rest, walls, stats).
+
+    Raises SimulationError (exit 1) naming the φ reached when the grains jam before the walls
+    arrive (interpenetration beyond ``guards.max_overlap``) or the step budget runs out.
+    """
     c = config.compaction
-    target = c.target_solid_fraction
     grain_area = float(np.pi * np.sum(bodies.radius_eq**2))
-    final_width = np.sqrt(grain_area / (target * config.box.aspect_ratio))
-    final_height = config.box.aspect_ratio * final_width
+    target = grain_area / (final_width * final_height)
     width, height = box_size(walls)
     vx, vy, duration = wall_speeds(width, height, final_width, final_height, c.wall_velocity)
-    engine = Engine(bodies, walls, step_parameters(config))
-    dt = config.time.dt
-    planned = int(np.ceil(duration / dt))
-    moving_steps, cycles, phi, largest_overlap = 0, 0, grain_area / (width * height), 0.0
-    while phi < target:
+    engine = Engine(bodies, walls, step_parameters(config, mu_pp=c.mu, mu_pw=c.mu))
+    n_moves = int(np.ceil(duration / config.time.dt))
+    cycles, largest_overlap = 0, 0.0
+    phi = grain_area / (width * height)
+    for move in range(n_moves):
         if engine.step_count >= c.max_steps:
             raise SimulationError(
-                f"compaction did not reach compaction.target_solid_fraction = {target:g} within "
-                f"compaction.max_steps = {c.max_steps}: reached φ = {phi:.4f}",
-                step=engine.step_count, cause="max_steps")
-        if c.mix_every and moving_steps and moving_steps % c.mix_every == 0:
+                f"compaction did not reach compaction.target_solid_fraction = "
+                f"{c.target_solid_fraction:g} within compaction.max_steps = {c.max_steps}: "
+                f"reached φ = {phi:.4f}", step=engine.step_count, cause="max_steps")
+        if c.mix_every and move and move % c.mix_every == 0:
             _mix(engine, config, rng)
             cycles += 1
-        remaining = planned - moving_steps
-        scale = 1.0 if remaining >= 1 else 0.0
-        _move_walls(engine, vx * scale, vy * scale)
+        # The last move is shortened so that the walls stop on the final box.
+        share = min(1.0, duration / config.time.dt - move)
+        _move_walls(engine, vx * share, vy * share)
         stats = engine.step()
-        check_step(engine, stats, config.guards, "compaction")
+        try:
+            check_step(engine, stats, config.guards, "compaction")
+        except SimulationError as err:
+            raise SimulationError(f"compaction jammed at φ = {phi:.4f} before reaching "
+                                  f"{c.target_solid_fraction:g}: {err}", step=engine.step_count,
+                                  cause=err.cause) from err
         largest_overlap = max(largest_overlap, -stats.min_gap)
-        moving_steps += 1
-        walls_now = engine.walls()
-        width, height = box_size(walls_now)
+        width, height = engine.box_size()
         phi = grain_area / (width * height)
-        if moving_steps % 200 == 0:
+        if move % 200 == 0:
             progress("compaction", phi, target, phi=phi, steps=engine.step_count,
                      iters=stats.iterations, overlap=max(-stats.min_gap, 0.0))
-        if remaining < 1 and phi < target:
-            raise SimulationError(
-                f"compaction stopped short of compaction.target_solid_fraction = {target:g}: "
-                f"the walls reached their final positions at φ = {phi:.4f}",
-                step=engine.step_count, cause="target")
+    _move_walls(engine, 0.0, 0.0)
+    remaining_overlap = relax_overlaps(engine, config)
     progress("compaction", phi, target, phi=phi, steps=engine.step_count)
     bodies = engine.bodies()
     bodies.velocity[:] = 0.0
     bodies.omega[:] = 0.0
     walls = engine.walls()
-    walls.velocity[:] = 0.0
     stats = dict(compaction_steps=engine.step_count, mixing_cycles=cycles,
-                 compaction_max_overlap=largest_overlap)
+                 compaction_max_overlap=largest_overlap, final_overlap=remaining_overlap)
     return bodies, walls, stats
+
+
+def relax_overlaps(engine: Engine, config: Config) -> float:
+    """Walls still, grains quenched after every step while the overlap relaxation removes what
+    interpenetration is left; return the deepest overlap at the end (0 if none)."""
+    nb = engine.n_bodies
+    overlap = 0.0
+    for _ in range(RELAX_STEPS):
+        stats = engine.step()
+        check_step(engine, stats, config.guards, "relaxation")
+        engine.v[:nb] = 0.0
+        overlap = max(-stats.min_gap, 0.0)
+    return overlap

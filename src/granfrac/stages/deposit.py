@@ -27,11 +27,14 @@ REST_ENERGY = 1e-6
 # Expected solid fraction of a settled disc heap, used to size the box so that compaction
 # shrinks it about equally in both directions.
 SETTLED_DISC_FRACTION = 0.8
+# Share of an existing overlap removed per step while packing (see nscd.contacts): the paper's
+# packings are overlap-free, while the θ-method keeps impact overlaps of h (1 - θ) |u_n|.
+PACK_OVERLAP_RELAXATION = 0.1
 
 
 def step_parameters(config: Config, **changes) -> StepParameters:
     """The engine parameters of a config (time step, solver, contact), with changes."""
-    base = dict(dt=config.time.dt, theta=config.solver.theta, tol=config.solver.tol,
+    base = dict(overlap_relaxation=PACK_OVERLAP_RELAXATION, dt=config.time.dt, theta=config.solver.theta, tol=config.solver.tol,
                 max_iter=config.solver.max_iter, alert=config.contact.alert,
                 margin=config.contact.margin, mu_pp=config.contact.mu_pp,
                 mu_pw=config.contact.mu_pw)

@@ -19,10 +19,38 @@ from granfrac.config import Config
 from granfrac.io.pack import write_pack
 from granfrac.progress import Progress
 from granfrac.rng import stage_rng
-from granfrac.stages.compaction import compact
+from granfrac.state import Bodies, Walls
+from granfrac.stages.compaction import compact, final_box
 from granfrac.stages.deposit import deposit_discs
 from granfrac.stages.sample import (discs_to_polygons, rescale_to_units, smooth_at_walls,
                                     solid_fraction)
+
+# The smoothed solid fraction is brought this close to the target by shrinking the box.
+PHI_TOLERANCE = 1e-3
+MAX_ADJUSTMENTS = 3
+
+
+def compact_and_smooth(bodies: Bodies, walls: Walls, config: Config, progress: Progress):
+    """Phases 3–6. Smoothing cuts some grain area away with the strips at the walls, so after a
+    first compaction to the target's box the box is shrunk (both sides alike, keeping the aspect
+    ratio) until the smoothed sample is within PHI_TOLERANCE of the target, at most
+    MAX_ADJUSTMENTS times. Returns (bodies, walls, compaction stats, smoothing stats)."""
+    rng = stage_rng(config.seed, "pack", "mixing")
+    target = config.compaction.target_solid_fraction
+    depth = config.smoothing.depth
+    width, height = final_box(float(np.pi * np.sum(bodies.radius_eq**2)), config)
+    steps = 0
+    for adjustment in range(MAX_ADJUSTMENTS + 1):
+        bodies, walls, compaction = compact(bodies, walls, config, width, height, rng, progress)
+        steps += compaction["compaction_steps"]
+        smoothed, smoothed_walls, smoothing = smooth_at_walls(bodies, walls, config.smoothing)
+        phi, _ = solid_fraction(smoothed, smoothed_walls)
+        if abs(phi - target) <= PHI_TOLERANCE:
+            break
+        shrink = np.sqrt(phi / target)
+        width, height = width * shrink, (height - 2.0 * depth) * shrink + 2.0 * depth
+    compaction.update(compaction_steps=steps, box_adjustments=adjustment)
+    return smoothed, smoothed_walls, compaction, smoothing
 
 
 def run(config: Config, run_dir: Path, progress: Progress) -> Path:
@@ -34,9 +62,7 @@ def run(config: Config, run_dir: Path, progress: Progress) -> Path:
         1.0 - config.particles.size_ratio, 1.0 + config.particles.size_ratio, config.particles.n)
     discs, walls, deposit_steps = deposit_discs(radius, config, progress)
     bodies = discs_to_polygons(discs, config.particles, stage_rng(seed, "pack", "orientation"))
-    bodies, walls, compaction = compact(bodies, walls, config, stage_rng(seed, "pack", "mixing"),
-                                        progress)
-    bodies, walls, smoothing = smooth_at_walls(bodies, walls, config.smoothing)
+    bodies, walls, compaction, smoothing = compact_and_smooth(bodies, walls, config, progress)
     bodies, walls = rescale_to_units(bodies, walls)
     phi, aspect = solid_fraction(bodies, walls)
     attrs = dict(solid_fraction=phi, aspect_ratio=aspect, n_particles=bodies.n,
