@@ -171,7 +171,10 @@ def test_contact_points_lie_between_the_surfaces(pair, alert):
 @given(pairs(), alerts, st.floats(0, 2 * np.pi))
 def test_feature_ids_survive_a_tiny_translation(pair, alert, theta):
     a, b = pair
-    assume(abs(Polygon(a).distance(Polygon(b)) - alert) > 1e-9)
+    pa, pb = Polygon(a), Polygon(b)
+    distance = pa.distance(pb)
+    assume(abs(distance - alert) > 1e-9)
+    assume(distance > 1e-9 or pa.intersection(pb).area > 1e-9)  # not merely touching
     gap, _, _, feature = manifold(collide_polygons, a, b, alert)
     assume(np.all(np.abs(gap - alert) > 1e-9))
     nudge = 1e-12 * np.array([np.cos(theta), np.sin(theta)])
@@ -216,6 +219,24 @@ def test_pentagon_tip_on_a_face_keeps_its_id_when_tilting_either_way():
         np.testing.assert_allclose(normal, (0.0, 1.0), atol=1e-12)
         ids.append(int(feature[0]))
     assert len(set(ids[:3])) == 1
+
+
+def test_favoured_face_that_misses_the_incident_edge_gives_way():
+    # A's best face is within FLIP_REL of B's best, so A is favoured, but B's deepest vertex
+    # lies past that face's side planes: B's face must give the manifold.
+    a = regular_polygon(12, 1.129409732473002, 0.7779429573290192)
+    b = np.array([[2.4973750900786977, 0.9488361661033232], [0.5686934735156368, 0.5188273328640612],
+                  [0.7992358279098528, 0.08895538926237542], [1.4148063911101199, -0.9530968807104958],
+                  [2.7719931437750964, 0.24538210701778862]])
+    sa, sb = face_separations(a, b).max(), face_separations(b, a).max()
+    assert sa < sb < sa * (1 - FLIP_REL)
+    gap, normal, _, _ = manifold(collide_polygons, a, b, 0.05)
+    assert len(gap) >= 1
+    assert gap.min() == pytest.approx(-penetration_depth(a, b), abs=1e-9)
+    normals_b = np.roll(b, -1, axis=0) - b
+    best_b = np.argmax(face_separations(b, a))
+    np.testing.assert_allclose(-normal, (normals_b[best_b, 1], -normals_b[best_b, 0])
+                               / np.hypot(*normals_b[best_b]), atol=1e-12)
 
 
 def test_world_vertices_match_bodies():

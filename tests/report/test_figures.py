@@ -14,7 +14,7 @@ from granfrac.state import DISC, POLYGON, BondSet, Bodies
 # Figure sizes in inches × DPI, as set in figures.py.
 EXPECTED_PIXELS = {
     "stress_strain.png": (8.0, 5.5),
-    "broken_maps.png": (15.0, 6.0),
+    "broken_maps.png": (15.0, 5.6),
     "orientations.png": (11.0, 6.4),
 }
 
@@ -60,19 +60,22 @@ def test_bond_angles_one_per_pair_from_i_to_j():
     assert bond_angles(center, bonds) == pytest.approx([0.0, np.pi / 2])
 
 
-def test_contact_angles_skip_walls_and_empty_snapshots():
+def test_contact_angles_skip_walls_idle_contacts_and_empty_snapshots():
     class Snap:
-        def __init__(self, ci, cj, normal):
+        def __init__(self, ci, cj, normal, rn):
             self.contact_i, self.contact_j = np.array(ci), np.array(cj)
             self.contact_normal = np.array(normal, dtype=float).reshape(-1, 2)
+            self.contact_rn = np.array(rn, dtype=float)
 
     n = 3
-    only_walls = Snap([n], [0], [[0.0, 1.0]])
-    mixed = Snap([n, 0], [1, 2], [[0.0, 1.0], [np.sqrt(0.5), np.sqrt(0.5)]])
-    k, angles = first_contact_angles([only_walls, mixed], n)
-    assert k == 1
+    only_walls = Snap([n], [0], [[0.0, 1.0]], [1.0])
+    idle = Snap([0], [1], [[1.0, 0.0]], [0.0])  # within the alert distance, no force
+    mixed = Snap([n, 0, 1], [1, 2, 2], [[0.0, 1.0], [np.sqrt(0.5), np.sqrt(0.5)], [1.0, 0.0]],
+                 [1.0, 2.0, 0.0])
+    k, angles = first_contact_angles([only_walls, idle, mixed], n)
+    assert k == 2
     assert angles == pytest.approx([np.pi / 4])
-    assert first_contact_angles([only_walls], n)[0] is None
+    assert first_contact_angles([only_walls, idle], n)[0] is None
 
 
 def test_outlines_rotate_and_place_polygons_and_discs():

@@ -148,3 +148,22 @@ def test_stages_are_the_nearest_snapshots_with_their_stress(synthetic_run):
     for stage, record in zip(stages, synthetic_run.snapshot_records):
         assert stage.strain == pytest.approx(synthetic_run.strain[record], rel=1e-12)
         assert stage.stress == pytest.approx(synthetic_run.stress[record], rel=1e-12)
+
+
+class _Snap:
+    def __init__(self, step: int, strain: float):
+        self.step, self.strain = step, strain
+
+
+def test_coarse_snapshots_still_give_four_distinct_stages_in_order():
+    # As a short run writes them: every 1000 steps, and at the stop just after the peak.
+    strain = np.linspace(0.0, 4.84e-3, 485)
+    series = {"step": 10.0 * np.arange(485), "strain": strain,
+              "stress_top": np.where(strain < 4.4e-3, strain, 0.0),
+              "stress_bottom": np.where(strain < 4.4e-3, strain, 0.0)}
+    snapshots = [_Snap(1000 * k, strain[100 * k]) for k in range(1, 5)] + [_Snap(4840, strain[-1])]
+    stages = select_stages(series, snapshots)
+    # Snapshots at strains 1, 2, 3, 4 and 4.84 (e-3), peak at 4.39e-3: the nearest to 0.5, 0.9
+    # and 1.0 of the peak strain would be snapshots 1, 3 and 3; each stage takes the nearest
+    # of the snapshots after the previous one that leave room for the later stages.
+    assert [stage.snapshot for stage in stages] == [1, 2, 3, 4]

@@ -26,21 +26,22 @@ from granfrac.nscd.local import apply_impulse, delassus_block, relative_velocity
 
 
 @njit(cache=True, inline="always")
-def _world_point(q, body, px, py):
-    """World position of a body-frame point."""
-    c = np.cos(q[body, 2])
-    s = np.sin(q[body, 2])
+def _world_point(q, rot, body, px, py):
+    """World position of a body-frame point; rot[body] = (cos, sin) of its angle."""
+    c = rot[body, 0]
+    s = rot[body, 1]
     return q[body, 0] + c * px - s * py, q[body, 1] + s * px + c * py
 
 
 @njit(cache=True)
-def bond_frames(n_bonds, b_i, b_j, b_pi, b_pj, q, b_normal, b_ri, b_rj):
-    """Frame normal (B, 2) and lever arms (B, 2) of every interaction at coordinates q."""
+def bond_frames(n_bonds, b_i, b_j, b_pi, b_pj, q, rot, b_normal, b_ri, b_rj):
+    """Frame normal (B, 2) and lever arms (B, 2) of every interaction at coordinates q
+    (rot: (n_rows, 2) cosines and sines of the angles)."""
     for b in range(n_bonds):
         i = b_i[b]
         j = b_j[b]
-        xi, yi = _world_point(q, i, b_pi[b, 0], b_pi[b, 1])
-        xj, yj = _world_point(q, j, b_pj[b, 0], b_pj[b, 1])
+        xi, yi = _world_point(q, rot, i, b_pi[b, 0], b_pi[b, 1])
+        xj, yj = _world_point(q, rot, j, b_pj[b, 0], b_pj[b, 1])
         dx = xj - xi
         dy = yj - yi
         length = np.sqrt(dx * dx + dy * dy)
@@ -52,11 +53,11 @@ def bond_frames(n_bonds, b_i, b_j, b_pi, b_pj, q, b_normal, b_ri, b_rj):
 
 
 @njit(cache=True)
-def bond_lengths(n_bonds, b_i, b_j, b_pi, b_pj, q, b_length):
+def bond_lengths(n_bonds, b_i, b_j, b_pi, b_pj, q, rot, b_length):
     """Distance between the two cohesion points of every interaction at coordinates q."""
     for b in range(n_bonds):
-        xi, yi = _world_point(q, b_i[b], b_pi[b, 0], b_pi[b, 1])
-        xj, yj = _world_point(q, b_j[b], b_pj[b, 0], b_pj[b, 1])
+        xi, yi = _world_point(q, rot, b_i[b], b_pi[b, 0], b_pi[b, 1])
+        xj, yj = _world_point(q, rot, b_j[b], b_pj[b, 0], b_pj[b, 1])
         b_length[b] = np.sqrt((xj - xi) ** 2 + (yj - yi) ** 2)
 
 

@@ -164,14 +164,17 @@ class BroadPhase:
                              self.pair_i, self.pair_j, self.pair_key)
             if n != OVERFLOW:
                 break
-            capacity = 2 * self.pair_i.shape[0]
-            self.pair_i = np.empty(capacity, dtype=np.int64)
-            self.pair_j = np.empty(capacity, dtype=np.int64)
-            self.pair_key = np.empty(capacity, dtype=np.int64)
+            self.grow(2 * self.pair_i.shape[0])
         self.n_pairs = n
         self.q_ref[:] = q
         self.valid = True
         self.n_rebuilds += 1
+
+    def grow(self, capacity: int) -> None:
+        """Larger pair buffers (their content is not kept: a rebuild or a restore follows)."""
+        self.pair_i = np.empty(capacity, dtype=np.int64)
+        self.pair_j = np.empty(capacity, dtype=np.int64)
+        self.pair_key = np.empty(capacity, dtype=np.int64)
 
     def invalidate(self) -> None:
         self.valid = False

@@ -187,6 +187,14 @@ def _clip_manifold(ref, inc, face, ref_is_b, alert, gap, normal, point, feature)
 
 
 @njit(cache=True)
+def _face_manifold(va, vb, fa, fb, ref_is_b, alert, gap, normal, point, feature):
+    """The manifold on A's face fa, or on B's face fb if ``ref_is_b``."""
+    if ref_is_b:
+        return _clip_manifold(vb, va, fb, True, alert, gap, normal, point, feature)
+    return _clip_manifold(va, vb, fa, False, alert, gap, normal, point, feature)
+
+
+@njit(cache=True)
 def collide_polygons(va, vb, alert, gap, normal, point, feature):
     """Contact manifold of two convex polygons A and B, up to two points.
 
@@ -196,10 +204,10 @@ def collide_polygons(va, vb, alert, gap, normal, point, feature):
     Separating-axis test over the faces of both polygons: s = max face separation. As the
     distance d >= s, s > alert means no contact. When the polygons overlap (s <= 0) or the
     closest features include a face (s = d), the face reaching s is the reference face, A's
-    unless B's is better by the tie tolerances, and the manifold is the incident edge clipped to
-    it (its smallest gap is then s = d when separated). Otherwise the closest features are two
-    vertices a_i, b_j (b_j − a_i lies in both normal cones), and the manifold is one point with
-    gap = d = |b_j − a_i| and the normal along b_j − a_i.
+    unless B's is better by the tie tolerances (or A's clips nothing), and the manifold is the
+    incident edge clipped to it (its smallest gap is then s = d when separated). Otherwise the
+    closest features are two vertices a_i, b_j (b_j − a_i lies in both normal cones), and the
+    manifold is one point with gap = d = |b_j − a_i| and the normal along b_j − a_i.
     """
     sa, fa, ha = _max_face_separation(va, vb, alert)
     if sa > alert:
@@ -208,13 +216,13 @@ def collide_polygons(va, vb, alert, gap, normal, point, feature):
     if sb > alert:
         return 0
     s = max(sa, sb)
-    tie = TIE_REL * max(ha, hb)
+    tol = TIE_REL * max(ha, hb)
     if s > 0.0:
         i, j, d2 = _closest_vertices(va, vb)
         d = math.sqrt(d2)
         wx = vb[j, 0] - va[i, 0]
         wy = vb[j, 1] - va[i, 1]
-        if s < d - tie and _in_normal_cone(va, i, wx, wy) and _in_normal_cone(vb, j, -wx, -wy):
+        if s < d - tol and _in_normal_cone(va, i, wx, wy) and _in_normal_cone(vb, j, -wx, -wy):
             if d > alert:
                 return 0
             normal[0] = wx / d
@@ -225,10 +233,14 @@ def collide_polygons(va, vb, alert, gap, normal, point, feature):
             feature[0] = MAX_VERTICES * i + j
             return 1
     else:
-        tie += FLIP_REL * -s
-    if sb > sa + tie:
-        return _clip_manifold(vb, va, fb, True, alert, gap, normal, point, feature)
-    return _clip_manifold(va, vb, fa, False, alert, gap, normal, point, feature)
+        tol += FLIP_REL * -s
+    ref_is_b = sb > sa + tol
+    count = _face_manifold(va, vb, fa, fb, ref_is_b, alert, gap, normal, point, feature)
+    if count == 0:
+        # A face favoured over a slightly better one can miss the incident edge (the edge lies
+        # past the face's side planes): the other body's face decides then.
+        count = _face_manifold(va, vb, fa, fb, not ref_is_b, alert, gap, normal, point, feature)
+    return count
 
 
 @njit(cache=True)

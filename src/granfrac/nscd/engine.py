@@ -17,7 +17,7 @@ from granfrac.contact.broad import BroadPhase
 from granfrac.contact.detect import detect_contacts, remap_slots, remember_impulses
 from granfrac.nscd.contacts import assemble_contacts
 from granfrac.nscd.integrate import (free_velocities, kinetic_energy, update_positions,
-                                     world_vertices)
+                                     update_rotations, world_vertices)
 from granfrac.nscd.solver import solve_interactions
 from granfrac.state import (WALL_BOTTOM, WALL_LEFT, WALL_RIGHT, WALL_TOP, BondSet, Bodies,
                             Walls)
@@ -84,6 +84,7 @@ class Engine:
         self.wall_velocity = np.array(walls.velocity, dtype=np.float64)
         self.wall_active = np.array(walls.active, dtype=np.bool_)
         self.v_start = np.zeros_like(self.v)
+        self.rot = np.zeros((n_rows, 2))
         self.broad = BroadPhase(nb, n_rows, params.alert, params.margin)
         self._grow_contacts(self.broad.pair_i.shape[0])
         self.bonds = bonds
@@ -157,7 +158,9 @@ class Engine:
         self.v[nb:, :2] = self.wall_velocity
         self.v[nb:, 2] = 0.0
         # Detect: broad phase when the Verlet list may have gone stale, then narrow phase.
-        world_vertices(self.q, self.vertex_offsets, self.vertices, nb, self.world_vertices)
+        update_rotations(self.q, self.rot)
+        world_vertices(self.q, self.rot, self.vertex_offsets, self.vertices, nb,
+                       self.world_vertices)
         if self.broad.stale(self.q, self.wall_normal):
             self._rebuild_pairs()
         self.n_contacts = detect_contacts(
@@ -178,8 +181,8 @@ class Engine:
         bk = bond_kernels
         b = self.bonds
         if nbond:
-            bk.bond_frames(nbond, b.i, b.j, self.b_pi, self.b_pj, self.q, self.b_normal,
-                           self.b_ri, self.b_rj)
+            bk.bond_frames(nbond, b.i, b.j, self.b_pi, self.b_pj, self.q, self.rot,
+                           self.b_normal, self.b_ri, self.b_rj)
             bk.assemble_bonds(nbond, b.i, b.j, self.b_normal, self.b_ri, self.b_rj, b.kn, b.kt,
                               b.cn, b.ct, b.delta, b.broken, self.v_start, self.inv_m, h, theta,
                               self.b_minv, self.b_bias, self.b_a, self.b_u0)
@@ -195,10 +198,12 @@ class Engine:
             p.tol, p.max_iter, p.implicit_bonds)
         # Integrate: θ-method positions (walls move with their prescribed velocity).
         update_positions(self.q, self.v_start, self.v, h, theta)
+        update_rotations(self.q, self.rot)
         # Bonds: new displacements at the end of the step, then the breakage test.
         n_broken_now = 0
         if nbond:
-            bk.bond_lengths(nbond, b.i, b.j, self.b_pi, self.b_pj, self.q, self.b_length)
+            bk.bond_lengths(nbond, b.i, b.j, self.b_pi, self.b_pj, self.q, self.rot,
+                            self.b_length)
             n_broken_now = bk.update_bonds(nbond, b.i, b.j, self.b_normal, self.b_ri, self.b_rj,
                                            b.l0, self.b_length, b.dn_max, b.dt_max, b.delta,
                                            b.broken, self.b_u0, self.v, h, theta)
@@ -211,6 +216,20 @@ class Engine:
         return StepStats(iterations=int(iterations), residual=float(residual),
                          converged=bool(residual <= p.tol), n_contacts=nc,
                          n_broken_now=int(n_broken_now), min_gap=min_gap)
+
+    def restore_pairs(self, pair_i, pair_j, pair_key, slot_feature, slot_r, q_ref) -> None:
+        """Put back a stored broad-phase list and warm-start slots (resuming a checkpoint)."""
+        n = len(pair_i)
+        broad = self.broad
+        if n > broad.pair_i.shape[0]:
+            broad.grow(n)
+            self._grow_contacts(broad.pair_i.shape[0])
+        broad.pair_i[:n], broad.pair_j[:n], broad.pair_key[:n] = pair_i, pair_j, pair_key
+        broad.n_pairs = n
+        broad.q_ref[:] = q_ref
+        broad.valid = True
+        self.slot_feature[: 2 * n] = slot_feature
+        self.slot_r[: 2 * n] = slot_r
 
     def _rebuild_pairs(self) -> None:
         broad = self.broad

@@ -29,11 +29,19 @@ def update_positions(q, v_start, v_end, h, theta):
 
 
 @njit(cache=True)
-def world_vertices(q, vertex_offsets, vertices, n_bodies, out):
-    """World-frame vertices of every polygon. vertices, out: (M, 2)."""
+def update_rotations(q, rot):
+    """rot[b] = (cos, sin) of every row's angle: computed once per step, used by all kernels."""
+    for b in range(q.shape[0]):
+        rot[b, 0] = np.cos(q[b, 2])
+        rot[b, 1] = np.sin(q[b, 2])
+
+
+@njit(cache=True)
+def world_vertices(q, rot, vertex_offsets, vertices, n_bodies, out):
+    """World-frame vertices of every polygon. vertices, out: (M, 2); rot from update_rotations."""
     for b in range(n_bodies):
-        c = np.cos(q[b, 2])
-        s = np.sin(q[b, 2])
+        c = rot[b, 0]
+        s = rot[b, 1]
         for k in range(vertex_offsets[b], vertex_offsets[b + 1]):
             out[k, 0] = q[b, 0] + c * vertices[k, 0] - s * vertices[k, 1]
             out[k, 1] = q[b, 1] + s * vertices[k, 0] + c * vertices[k, 1]

@@ -19,7 +19,8 @@ from granfrac.progress import Progress, null_progress
 from granfrac.report import figures
 from granfrac.report.fit import fit_young_modulus
 from granfrac.report.outlines import grain_outlines, split_outlines
-from granfrac.report.summary import axial_stress, select_stages, summarize, write_summary
+from granfrac.report.summary import (axial_stress, peak_index, select_stages, summarize,
+                                     write_summary)
 
 REPORT_DIR = "report"
 
@@ -35,7 +36,7 @@ def run(run_dir: str | Path, progress: Progress = null_progress) -> Path:
     stages = select_stages(load.series, load.snapshots)
     _draw_curve(load.series, stages, out / "stress_strain.png")
     progress("report", 1, 4)
-    _draw_maps(pack.bodies, bonds, load.snapshots, stages, out / "broken_maps.png")
+    _draw_maps(pack.bodies, bonds, load, stages, out / "broken_maps.png")
     progress("report", 2, 4)
     _draw_orientations(pack.bodies, bonds.bonds, load.snapshots, out / "orientations.png")
     progress("report", 3, 4)
@@ -45,31 +46,33 @@ def run(run_dir: str | Path, progress: Progress = null_progress) -> Path:
 
 
 def _draw_curve(series: dict, stages: list, path: Path) -> None:
-    strain = series["strain"]
-    fit = fit_young_modulus(strain, axial_stress(series))
-    figures.plot_stress_strain(strain, series["stress_top"], series["stress_bottom"],
-                               series["broken_fraction"], fit, stages, path)
+    fit = fit_young_modulus(series["strain"], axial_stress(series))
+    figures.plot_stress_strain(series, fit, stages, path)
 
 
-def _draw_maps(bodies, bonds, snapshots: list, stages: list, path: Path) -> None:
+def _draw_maps(bodies, bonds, load, stages: list, path: Path) -> None:
     outlines, segments, walls = [], [], []
+    active = np.asarray(bonds.walls.active, dtype=bool)
     for stage in stages:
-        snapshot = snapshots[stage.snapshot]
+        snapshot = load.snapshots[stage.snapshot]
         vertices, offsets = grain_outlines(bodies, snapshot.center, snapshot.angle)
         outlines.append(split_outlines(vertices, offsets))
         broken = np.asarray(snapshot.broken, dtype=bool)
         segments.append(np.stack((snapshot.center[bonds.bonds.i[broken]],
                                   snapshot.center[bonds.bonds.j[broken]]), axis=1))
-        active = np.asarray(bonds.walls.active, dtype=bool)
         walls.append(wall_segments(snapshot.wall_point[active], bonds.walls.normal[active],
                                    vertices))
-    figures.plot_broken_maps(outlines, segments, walls, stages, bonds.bonds.n, path)
+    stress = axial_stress(load.series)
+    i_peak = peak_index(stress)
+    figures.plot_broken_maps(outlines, segments, walls, stages,
+                             (float(load.series["strain"][i_peak]), float(stress[i_peak])),
+                             bonds.bonds.n, path)
 
 
 def _draw_orientations(bodies, bonds, snapshots: list, path: Path) -> None:
     k, contact_angle = first_contact_angles(snapshots, bodies.n)
     source = (f"snapshot {k}, ε = {snapshots[k].strain:.2e}" if k is not None
-              else "no snapshot has grain–grain contacts")
+              else "no snapshot has force-carrying grain–grain contacts")
     figures.plot_orientations(bond_angles(bodies.center, bonds), contact_angle, source, path)
 
 
@@ -98,14 +101,17 @@ def bond_angles(center: np.ndarray, bonds) -> np.ndarray:
 
 
 def first_contact_angles(snapshots: list, n_grains: int) -> tuple[int | None, np.ndarray]:
-    """Index of the first snapshot with grain–grain contacts, and their normals' orientations.
+    """Index of the first snapshot with force-carrying grain–grain contacts, and their normals'
+    orientations.
 
-    Wall contacts (rows ≥ n_grains) are left out: their normals are the walls'. Returns
-    ``(None, empty)`` when no snapshot has a grain–grain contact.
+    Only contacts with a positive normal impulse count (the engine also lists contacts that are
+    merely within the alert distance); wall contacts (rows ≥ n_grains) are left out, their
+    normals are the walls'. Returns ``(None, empty)`` when no snapshot has such a contact.
     """
     for k, snapshot in enumerate(snapshots):
-        grains = (snapshot.contact_i < n_grains) & (snapshot.contact_j < n_grains)
-        if grains.any():
-            n = snapshot.contact_normal[grains]
+        keep = ((snapshot.contact_i < n_grains) & (snapshot.contact_j < n_grains)
+                & (snapshot.contact_rn > 0))
+        if keep.any():
+            n = snapshot.contact_normal[keep]
             return k, np.arctan2(n[:, 1], n[:, 0])
     return None, np.zeros(0)

@@ -1,6 +1,6 @@
-"""The report's figures (the paper's Figs. 3 and 4), drawn with matplotlib's Agg canvas.
+"""The figures of a run's report (the paper's Figs. 3 and 4) and of a sweep (Figs. 5 and 6).
 
-Each function takes plain arrays read from the run's files and writes one PNG. Figures are
+Each function takes arrays read from files and writes one PNG with matplotlib's Agg canvas. Figures are
 built on ``matplotlib.figure.Figure`` directly, without pyplot's global state, so that they can
 be drawn from worker threads and never open a window.
 """
@@ -14,10 +14,11 @@ from matplotlib.collections import LineCollection, PolyCollection
 from matplotlib.figure import Figure
 
 from granfrac.report.fit import ModulusFit
-from granfrac.report.summary import Stage
+from granfrac.report.summary import Stage, axial_stress
 
 DPI = 120
 ROSE_BINS = 36
+OUTLINED_GRAINS = 2000  # up to this many grains, the maps draw their outlines
 
 BLUE, GREEN, RED, GREY = "tab:blue", "tab:green", "tab:red", "0.82"
 
@@ -30,21 +31,17 @@ def save(fig: Figure, path: Path) -> Path:
 
 
 def plot_stress_strain(
-    strain: np.ndarray,
-    stress_top: np.ndarray,
-    stress_bottom: np.ndarray,
-    broken_fraction: np.ndarray,
-    fit: ModulusFit,
-    stages: list[Stage],
-    path: Path,
+    series: dict[str, np.ndarray], fit: ModulusFit, stages: list[Stage], path: Path
 ) -> Path:
     """Axial stress against strain with the share of broken interactions (paper's Fig. 4a).
 
-    strain, stress_top, stress_bottom, broken_fraction : (R,) per record; stresses in units of
-    the paste's E. The E_M line is drawn over the strains it was fitted on; the stages of the
-    maps are marked on the curve.
+    series : the records of load.h5; ``strain``, ``stress_top``, ``stress_bottom`` (in units of
+    the paste's E) and ``broken_fraction`` are drawn. The E_M line is drawn over the strains it
+    was fitted on; the stages of the maps are marked on the curve.
     """
-    stress = 0.5 * (stress_top + stress_bottom)
+    strain, broken_fraction = series["strain"], series["broken_fraction"]
+    stress_top, stress_bottom = series["stress_top"], series["stress_bottom"]
+    stress = axial_stress(series)
     fig = Figure(figsize=(8.0, 5.5), layout="constrained")
     ax = fig.add_subplot()
     ax.plot(strain, stress_top, color="tab:purple", lw=0.8, alpha=0.6, label="top wall")
@@ -82,6 +79,7 @@ def plot_broken_maps(
     segments: list[np.ndarray],
     walls: list[np.ndarray],
     stages: list[Stage],
+    peak: tuple[float, float],
     n_interactions: int,
     path: Path,
 ) -> Path:
@@ -90,14 +88,17 @@ def plot_broken_maps(
     outlines : per stage, one (m, 2) world polygon per grain.
     segments : per stage, (k, 2, 2) segments joining the centres of the broken interactions'
         grains. walls : per stage, (w, 2, 2) segments of the walls that load the sample.
+    peak : (strain, stress) of the peak, to compare the stages with.
     n_interactions : total number of cohesive interactions, for the share.
     """
-    fig = Figure(figsize=(15.0, 6.0), layout="compressed")
+    fig = Figure(figsize=(15.0, 5.6), layout="compressed")
     axes = fig.subplots(1, len(stages))
     for ax, polygons, lines, plates, stage in zip(np.atleast_1d(axes), outlines, segments,
                                                   walls, stages):
+        # Outlines help to tell grains apart in small samples; in large ones they are all ink.
+        edges = 0.3 if len(polygons) <= OUTLINED_GRAINS else 0.0
         ax.add_collection(PolyCollection(polygons, facecolors=GREY, edgecolors="0.6",
-                                         linewidths=0.3))
+                                         linewidths=edges))
         ax.add_collection(LineCollection(plates, colors="0.2", linewidths=3.0))
         ax.add_collection(LineCollection(lines, colors=RED, linewidths=1.2))
         ax.autoscale_view()
@@ -107,8 +108,9 @@ def plot_broken_maps(
         ax.set_title(f"({stage.label}) {stage.name}\nε = {stage.strain:.2e}, "
                      f"σ/E = {stage.stress:.2e}\nbroken: {len(lines)} ({share:.1%})",
                      fontsize="medium")
-    fig.suptitle("Broken cohesive interactions (red) at four stages of the compression; "
-                 "dark bars: loading walls", fontsize="large")
+    fig.suptitle("Broken cohesive interactions (red) at four stages of the compression "
+                 f"(peak: ε = {peak[0]:.2e}, σ/E = {peak[1]:.2e}); dark bars: loading walls",
+                 fontsize="large")
     return save(fig, path)
 
 
@@ -125,7 +127,7 @@ def plot_orientations(
     fig = Figure(figsize=(11.0, 6.4), layout="constrained")
     fig.get_layout_engine().set(h_pad=0.2, w_pad=0.3)
     panels = (("(a) cohesive interactions (bonds.h5)", bond_angle),
-              (f"(b) contacts ({contact_source})", contact_angle))
+              (f"(b) contacts carrying force ({contact_source})", contact_angle))
     width = np.pi / ROSE_BINS
     ring = np.linspace(0.0, 2.0 * np.pi, 200)
     for k, (title, angle) in enumerate(panels):
@@ -193,14 +195,14 @@ def plot_modulus_sweep(keys: list[str], moduli: dict[tuple, list], path: Path) -
             means.append(np.mean(found))
             stds.append(np.std(found, ddof=1) if len(found) > 1 else 0.0)
         if xs:
-            name = f"{key_name(keys[1])} = {rest[0]}, " if rest else ""
+            name = f"{key_name(keys[1])} = {_shown(rest[0])}, " if rest else ""
             ax.errorbar(xs, means, yerr=stds, color=colour, marker="s", ms=7, capsize=5,
                         lw=1.5, label=f"{name}mean ± std over seeds")
             plotted = True
     if not plotted:
         ax.text(0.5, 0.5, "no run has a defined E_M", transform=ax.transAxes, ha="center")
     if not all(_is_number(v) for v in firsts):
-        ax.set_xticks(list(position.values()), [str(v) for v in position])
+        ax.set_xticks(list(position.values()), [_shown(v) for v in position])
     ax.set_xlabel(key_name(keys[0]))
     ax.set_ylabel("macroscopic Young's modulus $E_M$ / E")
     ax.grid(alpha=0.3)
@@ -219,7 +221,7 @@ def plot_sweep_curves(keys: list[str], curves: dict[tuple, list], path: Path) ->
     fig = Figure(figsize=(8.0, 5.5), layout="constrained")
     ax = fig.add_subplot()
     for n, (values, runs) in enumerate(curves.items()):
-        label = ", ".join(f"{key_name(k)} = {v}" for k, v in zip(keys, values))
+        label = ", ".join(f"{key_name(k)} = {_shown(v)}" for k, v in zip(keys, values))
         for s, (strain, stress) in enumerate(runs):
             ax.plot(strain, stress, color=f"C{n}", lw=1.0, alpha=0.8,
                     label=f"{label} ({len(runs)} seed{'s' if len(runs) > 1 else ''})"
@@ -235,6 +237,11 @@ def plot_sweep_curves(keys: list[str], curves: dict[tuple, list], path: Path) ->
         ax.text(0.5, 0.5, "no finished run", transform=ax.transAxes, ha="center")
     ax.set_title("Stress–strain curves of the sweep (thin lines: seeds)")
     return save(fig, path)
+
+
+def _shown(value) -> str:
+    """A varied value in a legend: ``6`` rather than ``6.0``."""
+    return f"{value:g}" if isinstance(value, float) else str(value)
 
 
 def _is_number(value) -> bool:

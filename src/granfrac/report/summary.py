@@ -7,6 +7,7 @@ The axial stress of a record is the mean of the stresses on the top and bottom w
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -92,28 +93,38 @@ def summarize(pack, bonds, load) -> dict:
 
 
 def write_summary(summary: dict, path: Path) -> Path:
-    """Write ``summary`` as indented JSON (no NaN: undefined values are null)."""
+    """Write ``summary`` as indented JSON (no NaN: undefined values are null), atomically:
+    sweeps take an existing summary.json as the sign of a complete run."""
     path = Path(path)
-    path.write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp.write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    os.replace(tmp, path)
     return path
 
 
 def select_stages(series: dict[str, np.ndarray], snapshots: list) -> list[Stage]:
     """The four snapshots of the maps: before, just before, at and after the peak.
 
-    The first three are the snapshots nearest in strain to the shares STAGE_STRAIN_SHARES of the
-    peak strain, the fourth is the last snapshot. Their stress is read from the series at the
-    snapshot's step. A coarse snapshot interval can make two stages share a snapshot; the labels
-    then show the same numbers, which is the truth.
+    The last stage is the last snapshot. The first three are, in order, the snapshots nearest
+    in strain to the shares STAGE_STRAIN_SHARES of the peak strain, each taken among the
+    snapshots after the previous stage's and leaving one for each later stage, so that with
+    four snapshots or more the stages are distinct and in time order; with fewer, stages share
+    snapshots. The stress of a stage is read from the series at the snapshot's step.
     """
     strain = np.asarray(series["strain"])
     stress = axial_stress(series)
     step = np.asarray(series["step"])
     peak_strain = strain[peak_index(stress)]
     snap_strain = np.array([s.strain for s in snapshots])
-    chosen = [int(np.argmin(np.abs(snap_strain - share * peak_strain)))
-              for share in STAGE_STRAIN_SHARES]
-    chosen.append(len(snapshots) - 1)
+    last = len(snapshots) - 1
+    chosen, lower = [], 0
+    for n, share in enumerate(STAGE_STRAIN_SHARES):
+        upper = last - (len(STAGE_STRAIN_SHARES) - 1 - n)  # room for the later stages
+        candidates = np.arange(lower, upper) if upper > lower else np.arange(last + 1)
+        k = int(candidates[np.argmin(np.abs(snap_strain[candidates] - share * peak_strain))])
+        chosen.append(k)
+        lower = k + 1
+    chosen.append(last)
     return [
         Stage(label, name, k, float(snapshots[k].strain),
               float(np.interp(snapshots[k].step, step, stress)))

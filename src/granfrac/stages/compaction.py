@@ -7,7 +7,8 @@ at constant speeds chosen so that they arrive together: the faster pair at
 step. Every ``mix_every`` steps the walls stop, the grains get random velocities (normal, of
 standard deviation ``mix_velocity``; spins of the same speed at the equivalent radius) and
 ``mix_steps`` steps are taken with frictionless elastic shocks (e = 1, μ = 0), after which every
-velocity is set to zero (the paper's §3.1). At the target every velocity is zeroed.
+velocity is set to zero (the paper's §3.1). At the target the walls stop, a last mixing cycle
+runs, and a short relaxation removes what overlap the shocks left.
 """
 
 from __future__ import annotations
@@ -115,6 +116,12 @@ def compact(bodies: Bodies, walls: Walls, config: Config, final_width: float,
             progress("compaction", phi, target, phi=phi, steps=engine.step_count,
                      iters=stats.iterations, overlap=max(-stats.min_gap, 0.0))
     _move_walls(engine, 0.0, 0.0)
+    if c.mix_every:
+        # A last mixing cycle at the target releases the force chains that the walls built:
+        # the grains keep their places but no longer press on one another (only the locations
+        # are kept, as in the paper), so that the loading finds the paste, not rigid chains.
+        _mix(engine, config, rng)
+        cycles += 1
     remaining_overlap = relax_overlaps(engine, config)
     progress("compaction", phi, target, phi=phi, steps=engine.step_count)
     bodies = engine.bodies()

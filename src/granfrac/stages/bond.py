@@ -1,0 +1,49 @@
+"""The bond stage (DESIGN §4): the Delaunay cohesion network of a packing -> ``bonds.h5``.
+
+Delaunay pairs of the grain centres, slivers peeled off the hull (cohesion.network), an
+optional random reduction to ``cohesion.z_target``, two cohesive interactions per pair with the
+paper's stiffness, damping and strength (cohesion.parameters); the lateral walls are removed.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from granfrac.cohesion.network import (delaunay_pairs, interior_coordination, interior_mask,
+                                       reduce_to_coordination)
+from granfrac.cohesion.parameters import build_bonds, mean_coordination
+from granfrac.config import config_from_yaml_text
+from granfrac.io.bonds import write_bonds
+from granfrac.io.pack import read_pack
+from granfrac.progress import Progress
+from granfrac.rng import stage_rng
+from granfrac.state import WALL_LEFT, WALL_RIGHT
+
+
+def run(run_dir: Path, progress: Progress) -> Path:
+    """Read ``run_dir/pack.h5``, write ``run_dir/bonds.h5``; return its path."""
+    run_dir = Path(run_dir)
+    pack_path = run_dir / "pack.h5"
+    pack = read_pack(pack_path)
+    config = config_from_yaml_text(pack.config_yaml, source=str(pack_path))
+    bodies = pack.bodies
+    c = config.cohesion
+    progress("bond", 0, 1)
+    pairs, stats = delaunay_pairs(bodies.center, bodies.radius_eq, c.hull_edge_factor)
+    z_delaunay = 2.0 * len(pairs) / bodies.n
+    z_interior = interior_coordination(pairs, interior_mask(bodies.center, bodies.radius_eq))
+    if c.z_target is not None:
+        pairs = reduce_to_coordination(pairs, bodies.n, c.z_target,
+                                       stage_rng(config.seed, "bond", "z_target"))
+    bonds = build_bonds(pairs, bodies.center, bodies.angle, bodies.mass, bodies.radius_eq,
+                        c.E, c.nu, c.sigma_r, c.R_over_r, c.damping_ratio)
+    walls = pack.walls.copy()
+    walls.active[[WALL_LEFT, WALL_RIGHT]] = False
+    attrs = dict(coordination=mean_coordination(bonds, bodies.n),
+                 coordination_delaunay=z_delaunay, coordination_interior=z_interior,
+                 n_pairs=len(pairs), n_interactions=bonds.n,
+                 **{f"network_{k}": v for k, v in stats.items()})
+    path = run_dir / "bonds.h5"
+    write_bonds(path, bonds, walls, pack.config_yaml, pack.seed, pack_path, attrs)
+    progress("bond", 1, 1, pairs=len(pairs))
+    return path

@@ -1,0 +1,214 @@
+"""The load stage (DESIGN §4, the paper's §3.2): uniaxial compression until fracture -> load.h5.
+
+Bottom wall fixed, top wall moving down at ``loading.velocity``, no gravity, lateral walls
+removed by the bond stage. Every ``record_every`` steps a record of the series; every
+``snapshot_every`` steps and at the stop a snapshot; every ``checkpoint_every`` steps the whole
+file is rewritten atomically with a checkpoint from which ``--resume`` continues bit for bit.
+The test stops when the stress has fallen below ``stop_drop`` × its peak after the peak (once
+bonds have broken, so that noise before any damage cannot stop it), or at ``max_strain``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from granfrac.cohesion.stability import highest_frequency, largest_stable_h_omega
+from granfrac.config import Config, config_from_yaml_text
+from granfrac.errors import CheckpointError, ConfigError
+from granfrac.io.bonds import read_bonds
+from granfrac.io.load import SERIES, Snapshot, read_load, write_load
+from granfrac.io.pack import read_pack
+from granfrac.nscd.engine import Engine, StepParameters, StepStats
+from granfrac.progress import Progress
+from granfrac.stages import bond as bond_stage
+from granfrac.stages.guards import check_step
+from granfrac.stages.sample import box_size
+from granfrac.state import WALL_BOTTOM, WALL_TOP
+
+
+def loading_parameters(config: Config) -> StepParameters:
+    """The engine parameters under load: the config's time step, solver and friction."""
+    return StepParameters(dt=config.time.dt, theta=config.solver.theta, tol=config.solver.tol,
+                          max_iter=config.solver.max_iter, alert=config.contact.alert,
+                          margin=config.contact.margin, mu_pp=config.contact.mu_pp,
+                          mu_pw=config.contact.mu_pw,
+                          implicit_bonds=config.cohesion.integration == "implicit")
+
+
+def check_explicit_stability(config: Config, engine: Engine) -> None:
+    """Refuse (ConfigError) an explicit-bond run whose time step exceeds its stability limit."""
+    if config.cohesion.integration != "explicit":
+        return
+    omega = highest_frequency(engine.bonds, engine.mass, engine.inertia)
+    limit = largest_stable_h_omega(config.cohesion.damping_ratio, config.solver.theta)
+    h = config.time.dt
+    if h * omega > limit:
+        raise ConfigError(
+            f"cohesion.integration = 'explicit' is unstable here: h ω_max = {h * omega:.3g} "
+            f"(time.dt = {h:g}, ω_max = {omega:.3g}) exceeds the limit {limit:.3g} of the "
+            f"explicit scheme (damping ratio {config.cohesion.damping_ratio:g}, θ = "
+            f"{config.solver.theta:g}); use time.dt <= {limit / omega:.3g} or "
+            f"cohesion.integration = 'implicit'")
+
+
+@dataclass
+class Test:
+    """Bookkeeping of a compression test that a checkpoint must carry to resume exactly."""
+
+    width: float
+    height: float
+    top0: float
+    records: dict[str, list] = field(default_factory=lambda: {name: [] for name in SERIES})
+    snapshots: list = field(default_factory=list)
+    peak_stress: float = 0.0
+    sum_iterations: int = 0
+    max_residual: float = 0.0
+    non_converged: int = 0
+    wall_time: float = 0.0
+
+
+def _record(engine: Engine, test: Test, stats: StepStats, energy: float) -> tuple[float, float]:
+    """Append one record of the series; return (strain, stress)."""
+    force = engine.wall_normal_forces()
+    stress_top = force[WALL_TOP] / test.width
+    stress_bottom = force[WALL_BOTTOM] / test.width
+    strain = (test.top0 - engine.q[engine.n_bodies + WALL_TOP, 1]) / test.height
+    n_bonds = max(engine.bonds.n, 1)
+    values = dict(step=engine.step_count, time=engine.time, strain=strain, stress_top=stress_top,
+                  stress_bottom=stress_bottom, broken_fraction=engine.n_broken / n_bonds,
+                  n_broken=engine.n_broken, kinetic_energy=energy, iterations=stats.iterations,
+                  residual=stats.residual, n_contacts=stats.n_contacts)
+    for name, value in values.items():
+        test.records[name].append(float(value))
+    return strain, 0.5 * (stress_top + stress_bottom)
+
+
+def _snapshot(engine: Engine, strain: float) -> Snapshot:
+    nb, nc = engine.n_bodies, engine.n_contacts
+    return Snapshot(step=engine.step_count, time=engine.time, strain=strain,
+                    center=engine.q[:nb, :2].copy(), angle=engine.q[:nb, 2].copy(),
+                    broken=engine.bonds.broken.copy(), contact_i=engine.c_i[:nc].copy(),
+                    contact_j=engine.c_j[:nc].copy(), contact_normal=engine.c_normal[:nc].copy(),
+                    contact_rn=engine.c_r[:nc, 0].copy(), wall_point=engine.q[nb:, :2].copy())
+
+
+def _checkpoint(engine: Engine, test: Test) -> dict[str, np.ndarray]:
+    """Everything the next step depends on: state, warm start, broad phase, bookkeeping."""
+    b = engine.bonds
+    broad = engine.broad
+    n = broad.n_pairs
+    return dict(q=engine.q, v=engine.v, wall_velocity=engine.wall_velocity,
+                wall_active=engine.wall_active, bond_delta=b.delta, bond_broken=b.broken,
+                bond_r=engine.b_r, pair_i=broad.pair_i[:n], pair_j=broad.pair_j[:n],
+                pair_key=broad.pair_key[:n], slot_feature=engine.slot_feature[:2 * n],
+                slot_r=engine.slot_r[:2 * n], q_ref=broad.q_ref,
+                counters=np.array([engine.step_count, engine.n_broken, test.sum_iterations,
+                                   test.non_converged]),
+                reals=np.array([engine.time, test.peak_stress, test.max_residual,
+                                test.wall_time, test.width, test.height, test.top0]))
+
+
+def _restore(engine: Engine, checkpoint: dict[str, np.ndarray], test: Test) -> None:
+    try:
+        engine.q[:] = checkpoint["q"]
+        engine.v[:] = checkpoint["v"]
+        engine.wall_velocity[:] = checkpoint["wall_velocity"]
+        engine.wall_active[:] = checkpoint["wall_active"]
+        engine.bonds.delta[:] = checkpoint["bond_delta"]
+        engine.bonds.broken[:] = checkpoint["bond_broken"]
+        engine.b_r[:] = checkpoint["bond_r"]
+        engine.restore_pairs(checkpoint["pair_i"], checkpoint["pair_j"], checkpoint["pair_key"],
+                             checkpoint["slot_feature"], checkpoint["slot_r"],
+                             checkpoint["q_ref"])
+        step, n_broken, sum_iterations, non_converged = (int(x) for x in checkpoint["counters"])
+        (engine.time, test.peak_stress, test.max_residual, test.wall_time, test.width,
+         test.height, test.top0) = (float(x) for x in checkpoint["reals"])
+    except (KeyError, ValueError) as err:
+        raise CheckpointError(f"the checkpoint does not match this run: {err}") from err
+    engine.step_count, engine.n_broken = step, n_broken
+    test.sum_iterations, test.non_converged = sum_iterations, non_converged
+
+
+def _write(path: Path, engine: Engine, test: Test, config_yaml: str, seed: int, parent: Path,
+           status: str, stop_reason: str) -> None:
+    steps = engine.step_count
+    attrs = dict(n_particles=engine.n_bodies, sample_width=test.width,
+                 sample_height=test.height, status=status, stop_reason=stop_reason, steps=steps,
+                 wall_time_s=test.wall_time, non_converged_steps=test.non_converged,
+                 mean_iterations=test.sum_iterations / max(steps, 1),
+                 max_residual=test.max_residual, n_interactions=engine.bonds.n)
+    series = {name: np.array(values) for name, values in test.records.items()}
+    write_load(path, series, test.snapshots, _checkpoint(engine, test), config_yaml, seed,
+               parent, attrs)
+
+
+def _resume_state(path: Path, engine: Engine, test: Test) -> None:
+    if not path.exists():
+        raise CheckpointError(f"{path}: nothing to resume (no load.h5); run without --resume")
+    stored = read_load(path)
+    if stored.checkpoint is None:
+        raise CheckpointError(f"{path}: the file holds no checkpoint to resume from")
+    _restore(engine, stored.checkpoint, test)
+    # Records and snapshots after the checkpoint were never written: the file ends there.
+    test.records = {name: list(stored.series[name]) for name in stored.series}
+    test.snapshots = list(stored.snapshots)
+
+
+def run(run_dir: Path, progress: Progress, resume: bool = False) -> Path:
+    """Compress the sample of ``run_dir`` until it fails; write ``run_dir/load.h5``."""
+    run_dir = Path(run_dir)
+    bonds_path = run_dir / "bonds.h5"
+    if not bonds_path.exists():
+        bond_stage.run(run_dir, progress)
+    bonded = read_bonds(bonds_path)
+    pack = read_pack(run_dir / "pack.h5")
+    config = config_from_yaml_text(bonded.config_yaml, source=str(bonds_path))
+    engine = Engine(pack.bodies, bonded.walls, loading_parameters(config), bonded.bonds)
+    check_explicit_stability(config, engine)
+    nb = engine.n_bodies
+    width, height = box_size(pack.walls)
+    test = Test(width=width, height=height, top0=float(engine.q[nb + WALL_TOP, 1]))
+    path = run_dir / "load.h5"
+    if resume:
+        _resume_state(path, engine, test)
+    loading = config.loading
+    engine.set_wall_velocity(WALL_TOP, (0.0, -loading.velocity))
+    engine.set_wall_velocity(WALL_BOTTOM, (0.0, 0.0))
+    max_steps = int(np.ceil(loading.max_strain * height / (loading.velocity * config.time.dt)))
+    started = time.perf_counter() - test.wall_time
+    strain = stress = 0.0
+    stats = None
+    stop_reason = "max_strain"
+    while engine.step_count < max_steps:
+        stats = engine.step()
+        energy = check_step(engine, stats, config.guards, "load")
+        test.sum_iterations += stats.iterations
+        test.max_residual = max(test.max_residual, stats.residual)
+        test.non_converged += not stats.converged
+        step = engine.step_count
+        if step % loading.record_every == 0:
+            strain, stress = _record(engine, test, stats, energy)
+            test.peak_stress = max(test.peak_stress, stress)
+            progress("load", strain, loading.max_strain, strain=strain, stress=stress,
+                     broken=engine.n_broken, iters=stats.iterations)
+            if engine.n_broken and stress < loading.stop_drop * test.peak_stress:
+                stop_reason = "stress_drop"
+                break
+        if step % loading.snapshot_every == 0:
+            test.snapshots.append(_snapshot(engine, strain))
+        if step % loading.checkpoint_every == 0:
+            test.wall_time = time.perf_counter() - started
+            _write(path, engine, test, bonded.config_yaml, bonded.seed, bonds_path,
+                   "running", "")
+    if stats is not None and engine.step_count % loading.record_every:
+        strain, stress = _record(engine, test, stats, energy)
+    if not test.snapshots or test.snapshots[-1].step != engine.step_count:
+        test.snapshots.append(_snapshot(engine, strain))
+    test.wall_time = time.perf_counter() - started
+    _write(path, engine, test, bonded.config_yaml, bonded.seed, bonds_path, "finished",
+           stop_reason)
+    return path
