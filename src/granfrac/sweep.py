@@ -29,7 +29,8 @@ from pathlib import Path
 from typing import Any, Callable
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import (BaseModel, ConfigDict, Field, ValidationError, field_validator,
+                      model_validator)
 
 from granfrac.config import Config, load_config
 from granfrac.errors import ConfigError, InputFileError, SimulationError
@@ -40,6 +41,7 @@ Runner = Callable[[Config, Path], Any]
 
 SUMMARY = Path("report") / "summary.json"
 STATUS_DONE, STATUS_SKIPPED, STATUS_FAILED = "finished", "skipped", "failed"
+_SWEEP_KEYS = ("name", "base", "set", "vary", "repeats", "out")
 
 
 class SweepSpec(BaseModel):
@@ -47,7 +49,7 @@ class SweepSpec(BaseModel):
 
     model_config = ConfigDict(extra="forbid", populate_by_name=False)
 
-    name: str = Field(min_length=1)
+    name: str = Field(min_length=1, pattern=r"^[^/\\]+$")
     base: str = Field(min_length=1)
     overrides: dict[str, Scalar] = Field(default_factory=dict, alias="set")
     vary: dict[str, list[Scalar]]
@@ -69,6 +71,13 @@ class SweepSpec(BaseModel):
             if any("/" in _text(v) or "\\" in _text(v) for v in values):
                 raise ValueError(f"{key}: values name folders, they cannot hold '/' or '\\'")
         return vary
+
+    @model_validator(mode="after")
+    def _set_and_vary_apart(self) -> "SweepSpec":
+        both = sorted(set(self.overrides) & set(self.vary))
+        if both:
+            raise ValueError(f"{both[0]} is both set and varied")
+        return self
 
 
 @dataclass
@@ -162,8 +171,12 @@ def load_sweep(path: Path) -> SweepSpec:
         return SweepSpec.model_validate(data)
     except ValidationError as err:
         problem = err.errors()[0]
-        key = ".".join(str(part) for part in problem["loc"]) or "(top level)"
-        raise ConfigError(f"{path}: {key}: {problem['msg']}") from None
+        key = ".".join(str(part) for part in problem["loc"])
+        if problem["type"] == "extra_forbidden":
+            message = f"unknown key (allowed: {', '.join(_SWEEP_KEYS)})"
+        else:
+            message = problem["msg"].removeprefix("Value error, ")
+        raise ConfigError(f"{path}: {key}: {message}" if key else f"{path}: {message}") from None
 
 
 def plan_runs(spec: SweepSpec, sweep_path: Path, out: Path) -> list[PlannedRun]:

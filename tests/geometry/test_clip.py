@@ -13,12 +13,14 @@ from granfrac.geometry.polygon import polygon_properties, regular_polygon
 
 
 def assert_convex_ccw_clean(vertices: np.ndarray, size: float) -> None:
-    """Strictly convex, counter-clockwise, no repeated or collinear vertex."""
-    edges = np.roll(vertices, -1, axis=0) - vertices
-    turns = edges[:, 0] * np.roll(edges[:, 1], -1) - edges[:, 1] * np.roll(edges[:, 0], -1)
-    lengths = np.hypot(*edges.T)
-    assert np.all(lengths > 1e-9 * size)
-    assert np.all(turns / (lengths * np.roll(lengths, -1)) > 1e-9)
+    """Strictly convex, counter-clockwise, and no vertex repeated or within 1e-12 × size of the
+    line through its neighbours."""
+    before, after = np.roll(vertices, 1, axis=0), np.roll(vertices, -1, axis=0)
+    chord, offset = after - before, vertices - before
+    turns = chord[:, 0] * offset[:, 1] - chord[:, 1] * offset[:, 0]
+    assert np.all(turns < 0)  # each vertex lies to the right of the chord from before to after
+    assert np.all(-turns / np.hypot(*chord.T) > 1e-12 * size)
+    assert np.all(np.hypot(*(after - vertices).T) > 1e-12 * size)
 
 
 @settings(max_examples=200, deadline=None)
@@ -33,14 +35,15 @@ def test_cut_at_the_bottom_wall(n, radius, phase, level, headroom):
     reference = Polygon(pentagon).intersection(box(-10, y_min, 10, y_max))
     assert cut is not None
     assert_convex_ccw_clean(cut, radius)
-    assert polygon_properties(cut)[0] == pytest.approx(reference.area, rel=1e-12, abs=1e-14)
+    # Vertices within 1e-12 × size of a wall are moved onto it, which may change the area a little.
+    assert polygon_properties(cut)[0] == pytest.approx(reference.area, abs=1e-11 * radius**2)
     on_floor = np.abs(cut[:, 1] - y_min) <= 1e-12 * radius
     assert on_floor.sum() == 2 and np.all(cut[on_floor, 1] == y_min)
     assert np.all(cut[:, 1] >= y_min) and np.all(cut[:, 1] <= y_max)
-    # The cut keeps every original vertex inside the band.
+    # The cut keeps every original vertex inside the band (up to that move).
     inside = pentagon[(pentagon[:, 1] > y_min) & (pentagon[:, 1] < y_max)]
     for vertex in inside:
-        assert np.min(np.hypot(*(cut - vertex).T)) < 1e-12
+        assert np.min(np.hypot(*(cut - vertex).T)) < 4e-12 * radius
 
 
 def test_cut_at_both_walls_has_two_flat_faces():

@@ -154,6 +154,8 @@ def test_a_two_key_grid_is_planned_in_order_with_its_folders(tmp_path):
     ({"vary": {PHI: []}}, "vary"),
     ({"vary": {"seed": [1, 2]}}, "vary"),
     ({"repeats": 0}, "repeats"),
+    ({"set": {PHI: 0.8}}, f"{PHI} is both set and varied"),
+    ({"name": "a/b"}, "name"),
     ({"vary": {PHI: [1.5]}}, PHI),
     ({"base": "missing.yaml"}, "missing.yaml"),
 ])

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from granfrac.errors import InputFileError
 from granfrac.io.bonds import read_bonds
 from granfrac.io.load import read_load
 from granfrac.io.pack import read_pack
@@ -33,6 +34,8 @@ def run(run_dir: str | Path, progress: Progress = null_progress) -> Path:
     pack = read_pack(run_dir / "pack.h5")
     bonds = read_bonds(run_dir / "bonds.h5")
     load = read_load(run_dir / "load.h5")
+    if not load.snapshots:
+        raise InputFileError(f"{run_dir / 'load.h5'}: holds no snapshot to map")
     stages = select_stages(load.series, load.snapshots)
     _draw_curve(load.series, stages, out / "stress_strain.png")
     progress("report", 1, 4)
