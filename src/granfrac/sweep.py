@@ -11,12 +11,14 @@ A sweep file::
 
 Each run's config is ``load_config(base, overrides)`` with the ``set`` values, the varied values
 and its seed, all validated before any run starts. Its folder is
-``out/<key1>=<v1>[,<key2>=<v2>]/seed<seed>`` (out made absolute). A run whose ``report/summary.json`` exists is
-done and is not run again. Runs are Dask tasks, on a local cluster of processes by default or on
-the scheduler at a given address; a failed run is recorded and the others go on. The results
-are ``out/sweep.csv`` (one row per run: varied values, seed, status, error and every scalar of
-summary.json) and the figures ``out/sweep.png`` (E_M against the varied key, as the paper's
-Fig. 5) and ``out/curves.png`` (stress–strain curves, as Fig. 6).
+``out/<key1>=<v1>[,<key2>=<v2>]/seed<seed>``, ``out`` made absolute so that workers in another
+working folder write to the same place. A run whose ``report/summary.json`` exists is done and
+is not run again. Runs are Dask tasks, on a local cluster of processes by default or on the
+scheduler at a given address; a failed run is recorded and the others go on. The results are
+``out/sweep.csv`` (one row per run: varied values, seed, status, error, folder and every scalar
+of summary.json) and the figures ``out/sweep.png`` (E_M against the varied key, as the paper's
+Fig. 5) and ``out/curves.png`` (stress–strain curves, as Fig. 6). If some runs failed, the
+sweep ends with a SimulationError once the table and figures are written.
 """
 
 from __future__ import annotations
@@ -34,7 +36,10 @@ from pydantic import (BaseModel, ConfigDict, Field, ValidationError, field_valid
 
 from granfrac.config import Config, load_config
 from granfrac.errors import ConfigError, InputFileError, SimulationError
+from granfrac.io.load import read_load
 from granfrac.progress import Progress, null_progress
+from granfrac.report import figures
+from granfrac.report.summary import axial_stress
 
 Scalar = bool | int | float | str | None
 Runner = Callable[[Config, Path], Any]
@@ -123,7 +128,6 @@ def run(
         raise ConfigError("give either --workers or --scheduler, not both")
     sweep_path = Path(sweep_path)
     spec = load_sweep(sweep_path)
-    # Absolute, so that workers with another working folder write where they should.
     out = Path(spec.out if spec.out is not None else Path("runs") / spec.name).resolve()
     runs = plan_runs(spec, sweep_path, out)
 
@@ -219,17 +223,18 @@ def write_table(runs: list[PlannedRun], path: Path) -> Path:
 def _submit(pending: list[PlannedRun], workers: int | None, scheduler: str | None,
             runner: Runner, progress: Progress, n_runs: int) -> None:
     """Run ``pending`` as Dask tasks; set each run's status and error as it ends."""
+    # Loaded only when there is something to run: a sweep whose runs are all done needs none.
     from distributed import Client, LocalCluster, as_completed
 
     cluster = None
     if scheduler is None:
+        # Port 0: any free port, so that two sweeps on one machine do not fight over 8787.
         cluster = LocalCluster(n_workers=workers or 2, threads_per_worker=1,
-                               dashboard_address=None)
+                               dashboard_address=":0")
     try:
         with Client(scheduler or cluster) as client:
-            futures = {client.submit(runner, planned.config, planned.run_dir, pure=False,
-                                     key=f"granfrac-{planned.label}"): planned
-                       for planned in pending}
+            futures = {client.submit(runner, planned.config, planned.run_dir, pure=False):
+                       planned for planned in pending}
             n_done, n_failed = n_runs - len(pending), 0
             progress("sweep", n_done, n_runs, failed=n_failed)
             for future in as_completed(futures):
@@ -259,10 +264,6 @@ def _read_summary(planned: PlannedRun) -> dict:
 
 def _draw(runs: list[PlannedRun], keys: list[str], out: Path) -> None:
     """sweep.png and curves.png from the runs that have a summary."""
-    from granfrac.io.load import read_load
-    from granfrac.report import figures
-    from granfrac.report.summary import axial_stress
-
     good = [planned for planned in runs if planned.status != STATUS_FAILED]
     groups = {}
     for planned in good:

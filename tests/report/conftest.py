@@ -51,7 +51,8 @@ class SyntheticRun:
 
 def curve(strain: np.ndarray) -> np.ndarray:
     """The made-up axial stress: linear, parabolic softening to the peak, drop, slow decline."""
-    soft = MODULUS * strain - MODULUS * (strain - LINEAR_END) ** 2 / (2 * (PEAK_STRAIN - LINEAR_END))
+    bend = (strain - LINEAR_END) ** 2 / (2 * (PEAK_STRAIN - LINEAR_END))
+    soft = MODULUS * (strain - bend)
     after = PEAK_STRESS * np.maximum(0.4, 1.0 - 6.0 * (strain - PEAK_STRAIN) / PEAK_STRAIN)
     return np.where(strain <= LINEAR_END, MODULUS * strain,
                     np.where(strain <= PEAK_STRAIN, soft, after))

@@ -25,7 +25,7 @@ def test_report_figure_has_its_size_and_is_not_blank(reported_run, name):
     width, height = EXPECTED_PIXELS[name]
     assert image.shape[:2] == (round(height * DPI), round(width * DPI))
     grey = image[..., :3].mean(axis=2)
-    # A blank white canvas has variance 0; a drawn figure, a few hundredths at least.
+    # A blank canvas has variance 0; these figures have ~0.015-0.02 (a tenth of it is ample).
     assert grey.var() > 1e-3
     assert np.mean(grey < 0.5) > 0.002  # some dark ink: text, axes, lines
 

@@ -124,7 +124,7 @@ def test_a_failed_run_is_recorded_and_the_others_finish(tmp_path, monkeypatch):
     path = write_sweep(tmp_path, {PHI: [FAILING_FRACTION, 0.7]})
     # A scheduler given by address; in-process workers start in a fraction of a second.
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
-                      dashboard_address=None) as cluster:
+                      dashboard_address=":0") as cluster:
         with pytest.raises(SimulationError, match="1 of 2 runs failed"):
             sweep.run(path, scheduler=cluster.scheduler_address, runner=fake_runner)
     failed, finished = read_rows(tmp_path / "out")

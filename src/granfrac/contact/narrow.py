@@ -160,6 +160,8 @@ def _clip_manifold(ref, inc, face, ref_is_b, alert, gap, normal, point, feature)
     u2 = tx * (inc[i2, 0] - ref[face, 0]) + ty * (inc[i2, 1] - ref[face, 1])
     lam_lo = max(0.0, (u1 - length) / (u1 - u2))
     lam_hi = min(1.0, u1 / (u1 - u2))
+    if lam_lo > lam_hi:  # the incident edge lies wholly past one side plane
+        return 0
     # Each end of the clipped edge is named by the reference vertex and the incident vertex at
     # that end of the overlap: the λ_lo end lies towards r_f1 and v1.
     count = 0
@@ -168,7 +170,7 @@ def _clip_manifold(ref, inc, face, ref_is_b, alert, gap, normal, point, feature)
         px = inc[i1, 0] + lam * (inc[i2, 0] - inc[i1, 0])
         py = inc[i1, 1] + lam * (inc[i2, 1] - inc[i1, 1])
         sep = nx * (px - ref[face, 0]) + ny * (py - ref[face, 1])
-        if sep > alert or lam_lo > lam_hi:
+        if sep > alert:
             continue
         ref_vertex = f1 if end == 0 else face
         inc_vertex = i1 if end == 0 else i2
@@ -330,8 +332,8 @@ def collide_wall_polygon(wall_point, wall_normal, vb, alert, gap, normal, point,
     """
     nx = wall_normal[0]
     ny = wall_normal[1]
-    first = -1
-    second = -1
+    first = 0
+    second = 0
     g_first = math.inf
     g_second = math.inf
     for k in range(vb.shape[0]):
@@ -348,7 +350,7 @@ def collide_wall_polygon(wall_point, wall_normal, vb, alert, gap, normal, point,
     normal[1] = ny
     count = 0
     for k, g in ((first, g_first), (second, g_second)):
-        if k < 0 or g > alert:
+        if g > alert:
             continue
         gap[count] = g
         point[count, 0] = vb[k, 0] - 0.5 * g * nx

@@ -1,8 +1,8 @@
 """The figures of a run's report (the paper's Figs. 3 and 4) and of a sweep (Figs. 5 and 6).
 
-Each function takes arrays read from files and writes one PNG with matplotlib's Agg canvas. Figures are
-built on ``matplotlib.figure.Figure`` directly, without pyplot's global state, so that they can
-be drawn from worker threads and never open a window.
+Each function takes arrays read from files and writes one PNG with matplotlib's Agg canvas.
+Figures are built on ``matplotlib.figure.Figure`` directly, without pyplot's global state, so
+that they can be drawn from worker threads and never open a window.
 """
 
 from __future__ import annotations

@@ -1,0 +1,114 @@
+"""Time one NSCD step of a settled pile of pentagons, for N = 1000, 5000 and 20 000 grains.
+
+The pile is made once by the pack stage at 1000 grains (phases 1–5, no smoothing needed),
+then tiled side by side and on top of itself to 5000 and 20 000 grains inside a box of four
+walls, and settled under gravity for a few hundred steps before the timed steps. Prints, per N:
+ms per step, its detection and solver shares, NLGS sweeps per step, interactions and ns per
+interaction update (solver time / (sweeps × interactions)).
+
+    .venv/bin/python bench/step.py [--steps 200] [--sizes 1000 5000 20000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+import granfrac.nscd.engine as engine_module
+from granfrac.config import Config
+from granfrac.geometry.polygon import bodies_from_shapes
+from granfrac.nscd.engine import Engine, StepParameters
+from granfrac.progress import null_progress
+from granfrac.stages import pack
+from granfrac.state import box_walls
+
+CACHE = Path(__file__).resolve().parent / "out" / "pile1000" / "pack.h5"
+
+
+def base_pile() -> "pack.Bodies":
+    if not CACHE.exists():
+        config = Config.model_validate({"name": "pile1000", "particles": {"n": 1000}})
+        pack.run(config, CACHE.parent, null_progress)
+    from granfrac.io.pack import read_pack
+    return read_pack(CACHE)
+
+
+def tiled(stored, n_x: int, n_y: int):
+    """The packed block repeated n_x × n_y times, as bodies and a box of walls around them."""
+    b = stored.bodies
+    walls = stored.walls
+    width = walls.point[3, 0] - walls.point[2, 0]
+    height = walls.point[1, 1] - walls.point[0, 1]
+    origin = np.array([walls.point[2, 0], walls.point[0, 1]])
+    shapes, centres, angles = [], [], []
+    for ix in range(n_x):
+        for iy in range(n_y):
+            shift = np.array([ix * width, iy * height]) - origin
+            for i in range(b.n):
+                shapes.append(b.polygon(i))
+                centres.append(b.center[i] + shift)
+                angles.append(b.angle[i])
+    bodies = bodies_from_shapes(shapes, np.array(centres), np.array(angles))
+    return bodies, box_walls(0.0, n_x * width, 0.0, n_y * height)
+
+
+class Timer:
+    """Wraps a kernel and adds up its wall time."""
+
+    def __init__(self, function):
+        self.function, self.total = function, 0.0
+
+    def __call__(self, *args):
+        start = time.perf_counter()
+        out = self.function(*args)
+        self.total += time.perf_counter() - start
+        return out
+
+
+def measure(bodies, walls, steps: int) -> dict:
+    params = StepParameters(dt=0.1, gravity=(0.0, -1e-3), tol=1e-4, max_iter=1000)
+    engine = Engine(bodies, walls, params)
+    for _ in range(300):  # settle the tiles onto each other
+        engine.step()
+    solve = Timer(engine_module.solve_interactions)
+    detect = Timer(engine_module.detect_contacts)
+    engine_module.solve_interactions, engine_module.detect_contacts = solve, detect
+    sweeps = 0
+    updates = 0
+    start = time.perf_counter()
+    try:
+        for _ in range(steps):
+            stats = engine.step()
+            sweeps += stats.iterations
+            updates += stats.iterations * stats.n_contacts
+    finally:
+        engine_module.solve_interactions = solve.function
+        engine_module.detect_contacts = detect.function
+    total = time.perf_counter() - start
+    return dict(n=bodies.n, ms_step=1e3 * total / steps, ms_detect=1e3 * detect.total / steps,
+                ms_solve=1e3 * solve.total / steps, sweeps=sweeps / steps,
+                contacts=stats.n_contacts, ns_update=1e9 * solve.total / max(updates, 1),
+                rebuilds=engine.broad.n_rebuilds)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=200)
+    parser.add_argument("--sizes", type=int, nargs="+", default=[1000, 5000, 20000])
+    args = parser.parse_args()
+    stored = base_pile()
+    tiles = {1000: (1, 1), 5000: (5, 1), 20000: (10, 2)}
+    print(f"{'N':>6} {'ms/step':>8} {'detect':>7} {'solve':>7} {'sweeps':>7} {'contacts':>9} "
+          f"{'ns/update':>9} {'rebuilds':>8}")
+    for n in args.sizes:
+        bodies, walls = tiled(stored, *tiles[n])
+        r = measure(bodies, walls, args.steps)
+        print(f"{r['n']:>6} {r['ms_step']:>8.2f} {r['ms_detect']:>7.2f} {r['ms_solve']:>7.2f} "
+              f"{r['sweeps']:>7.1f} {r['contacts']:>9} {r['ns_update']:>9.1f} {r['rebuilds']:>8}")
+
+
+if __name__ == "__main__":
+    main()
