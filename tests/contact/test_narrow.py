@@ -64,6 +64,34 @@ def pairs(draw):
     return a, b0 + (hi + offset) * u
 
 
+def vertex_cone(v: np.ndarray, i: int) -> tuple[np.ndarray, float]:
+    """Bisector and half-angle of the normal cone of a counter-clockwise polygon at vertex i."""
+    edges = np.roll(v, -1, axis=0) - v
+    normals = np.column_stack((edges[:, 1], -edges[:, 0])) / np.hypot(*edges.T)[:, None]
+    n_before, n_after = normals[i - 1], normals[i]
+    bisector = (n_before + n_after) / np.hypot(*(n_before + n_after))
+    return bisector, 0.5 * np.arccos(np.clip(n_before @ n_after, -1.0, 1.0))
+
+
+@st.composite
+def corner_pairs(draw):
+    """Two convex polygons whose closest features are a vertex a_i of A and a vertex b_j of B:
+    b_j = a_i + δ u with u inside both normal cones. Returns (a, b, i, j, δ)."""
+    a = place(draw(shapes), draw(st.floats(0, 2 * np.pi)), (0.0, 0.0))
+    b = draw(shapes)
+    i = draw(st.integers(0, len(a) - 1))
+    j = draw(st.integers(0, len(b) - 1))
+    u, half_a = vertex_cone(a, i)
+    w, half_b = vertex_cone(b, j)
+    assume(min(half_a, half_b) > 0.05)
+    turn = np.arctan2(-u[1], -u[0]) - np.arctan2(w[1], w[0])
+    turn += draw(st.floats(-0.9, 0.9)) * half_b
+    b = place(b, turn, (0.0, 0.0))
+    delta = draw(st.floats(1e-6, 0.4))
+    return a, b + (a[i] + delta * u - b[j]), i, j, delta
+
+
+any_pairs = st.one_of(pairs(), corner_pairs().map(lambda c: c[:2]))
 alerts = st.floats(0.0, 0.3)
 
 
@@ -94,7 +122,7 @@ def reference_ambiguous(va, vb) -> bool:
 
 
 @PROPERTY
-@given(pairs(), alerts)
+@given(any_pairs, alerts)
 def test_contact_reported_exactly_within_alert(pair, alert):
     a, b = pair
     distance = Polygon(a).distance(Polygon(b))
@@ -105,7 +133,7 @@ def test_contact_reported_exactly_within_alert(pair, alert):
 
 
 @PROPERTY
-@given(pairs(), alerts)
+@given(any_pairs, alerts)
 def test_gaps_agree_with_distance_and_depth(pair, alert):
     a, b = pair
     pa, pb = Polygon(a), Polygon(b)
@@ -122,7 +150,7 @@ def test_gaps_agree_with_distance_and_depth(pair, alert):
 
 
 @PROPERTY
-@given(pairs(), alerts)
+@given(any_pairs, alerts)
 def test_normal_is_unit_and_points_from_a_to_b(pair, alert):
     a, b = pair
     gap, normal, _, _ = manifold(collide_polygons, a, b, alert)
@@ -136,7 +164,7 @@ def test_normal_is_unit_and_points_from_a_to_b(pair, alert):
 
 
 @PROPERTY
-@given(pairs(), alerts)
+@given(any_pairs, alerts)
 def test_swapping_bodies_flips_the_manifold(pair, alert):
     a, b = pair
     assume(not reference_ambiguous(a, b))
@@ -153,7 +181,7 @@ def test_swapping_bodies_flips_the_manifold(pair, alert):
 
 
 @PROPERTY
-@given(pairs(), alerts)
+@given(any_pairs, alerts)
 def test_contact_points_lie_between_the_surfaces(pair, alert):
     a, b = pair
     pa, pb = Polygon(a), Polygon(b)
@@ -168,7 +196,7 @@ def test_contact_points_lie_between_the_surfaces(pair, alert):
 
 
 @PROPERTY
-@given(pairs(), alerts, st.floats(0, 2 * np.pi))
+@given(any_pairs, alerts, st.floats(0, 2 * np.pi))
 def test_feature_ids_survive_a_tiny_translation(pair, alert, theta):
     a, b = pair
     pa, pb = Polygon(a), Polygon(b)
@@ -181,6 +209,20 @@ def test_feature_ids_survive_a_tiny_translation(pair, alert, theta):
     gap2, _, _, feature2 = manifold(collide_polygons, a, b + nudge, alert)
     assert sorted(feature2.tolist()) == sorted(feature.tolist())
     assert np.all(feature < 4096) and len(set(feature.tolist())) == len(feature)
+
+
+@PROPERTY
+@given(corner_pairs(), alerts)
+def test_vertex_on_vertex_gives_one_point_along_their_line(corner, alert):
+    a, b, i, j, delta = corner
+    assume(abs(delta - alert) > 1e-9)
+    gap, normal, point, feature = manifold(collide_polygons, a, b, alert)
+    assert len(gap) == (1 if delta < alert else 0)
+    if len(gap):
+        assert gap[0] == pytest.approx(delta, abs=1e-12)
+        np.testing.assert_allclose(normal, (b[j] - a[i]) / delta, atol=1e-9)
+        np.testing.assert_allclose(point[0], 0.5 * (a[i] + b[j]), atol=1e-12)
+        assert feature[0] == MAX_VERTICES * i + j
 
 
 def test_squares_side_by_side_touch_face_on_face():

@@ -144,10 +144,10 @@ class Engine:
         self.wall_active[wall] = False
         self.broad.invalidate()
 
-    def invalidate_contacts(self) -> None:
-        """Forget warm-start impulses and force a broad-phase rebuild (after a jump in q)."""
-        self.slot_feature[:] = -1
-        self.broad.invalidate()
+    def lock_rotations(self) -> None:
+        """Let the grains translate only: infinite inertia (their angles stay as they are)."""
+        self.inv_m[: self.n_bodies, 2] = 0.0
+        self.v[: self.n_bodies, 2] = 0.0
 
     # -- the step -----------------------------------------------------------------------------
 

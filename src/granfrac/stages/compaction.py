@@ -4,8 +4,10 @@ No gravity. The box shrinks from its deposited size to the final one, W_f = sqrt
 H_f = α W_f (A the grains' area, φ the target, α the aspect ratio), both pairs of walls moving
 at constant speeds chosen so that they arrive together: the faster pair at
 ``compaction.wall_velocity`` each. So φ and the aspect ratio reach their targets at the same
-step. Every ``mix_every`` steps the walls stop, the grains get random velocities (normal, of
-standard deviation ``mix_velocity``; spins of the same speed at the equivalent radius) and
+step. The grains translate but do not turn while packing, so that the polygons keep the one
+orientation they were given (the paper's "same arbitrary orientation for all pentagons").
+Every ``mix_every`` steps the walls stop, the grains get random velocities (normal, of
+standard deviation ``mix_velocity``) and
 ``mix_steps`` steps are taken with frictionless elastic shocks (e = 1, μ = 0), after which every
 velocity is set to zero (the paper's §3.1). At the target the walls stop, a last mixing cycle
 runs, and a short relaxation removes what overlap the shocks left.
@@ -54,7 +56,6 @@ def _mix(engine: Engine, config: Config, rng: np.random.Generator) -> None:
     saved = (params.restitution, params.mu_pp, params.mu_pw)
     _move_walls(engine, 0.0, 0.0)
     engine.v[:nb, :2] = rng.normal(0.0, c.mix_velocity, (nb, 2))
-    engine.v[:nb, 2] = rng.normal(0.0, c.mix_velocity, nb) / engine.radius_eq
     params.restitution, params.mu_pp, params.mu_pw = 1.0, 0.0, 0.0
     for _ in range(c.mix_steps):
         stats = engine.step()
@@ -87,6 +88,7 @@ def compact(bodies: Bodies, walls: Walls, config: Config, final_width: float,
     width, height = box_size(walls)
     vx, vy, duration = wall_speeds(width, height, final_width, final_height, c.wall_velocity)
     engine = Engine(bodies, walls, step_parameters(config, mu_pp=c.mu, mu_pw=c.mu))
+    engine.lock_rotations()
     n_moves = int(np.ceil(duration / config.time.dt))
     cycles, largest_overlap = 0, 0.0
     phi = grain_area / (width * height)

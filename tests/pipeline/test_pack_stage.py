@@ -1,0 +1,163 @@
+"""The pack stage on a tiny sample: targets, shapes, overlaps, units, isotropy, determinism."""
+
+import h5py
+import numpy as np
+import pytest
+import shapely
+from scipy import stats
+from shapely.geometry import Polygon
+
+from conftest import invoke, write_config
+from granfrac.cohesion.network import delaunay_pairs, interior_mask
+from granfrac.io.pack import read_pack
+from granfrac.state import WALL_BOTTOM, WALL_LEFT, WALL_RIGHT, WALL_TOP
+
+
+def polygons(bodies):
+    return [Polygon(bodies.world_polygon(i)) for i in range(bodies.n)]
+
+
+def is_regular_pentagon(local: np.ndarray) -> bool:
+    radii = np.linalg.norm(local, axis=1)
+    return len(local) == 5 and np.ptp(radii) <= 1e-12 * radii.max()
+
+
+def fabric_anisotropy(directions: np.ndarray) -> float:
+    """2 (λ1 - λ2) of F = <n ⊗ n>: 0 for isotropic directions, 1 for aligned ones."""
+    n = directions / np.linalg.norm(directions, axis=1, keepdims=True)
+    eig = np.linalg.eigvalsh(n.T @ n / len(n))
+    return float(2 * (eig[1] - eig[0]))
+
+
+def test_solid_fraction_and_aspect_ratio_reach_their_targets(packed_run):
+    pack = read_pack(packed_run / "pack.h5")
+    w = pack.walls.point
+    width = w[WALL_RIGHT, 0] - w[WALL_LEFT, 0]
+    height = w[WALL_TOP, 1] - w[WALL_BOTTOM, 1]
+    area = sum(p.area for p in polygons(pack.bodies))
+    assert area / (width * height) == pytest.approx(0.78, abs=0.005)
+    assert height / width == pytest.approx(1.2, abs=0.01)
+    assert pack.attrs["solid_fraction"] == pytest.approx(area / (width * height), rel=1e-9)
+
+
+def test_no_grain_overlaps_another_or_a_wall(packed_run):
+    """Checked with shapely on the saved vertices: the depth of every intersection (the width of
+    its minimum rotated rectangle) is below 1e-3 d, and no vertex crosses a wall by as much."""
+    bodies = read_pack(packed_run / "pack.h5").bodies
+    shapes = polygons(bodies)
+    tree = shapely.STRtree(shapes)
+    deepest = 0.0
+    for a, b in zip(*tree.query(shapes, predicate="intersects")):
+        if a < b:
+            inter = shapes[a].intersection(shapes[b])
+            if inter.area > 0:
+                rect = np.asarray(shapely.minimum_rotated_rectangle(inter).exterior.coords)
+                sides = np.linalg.norm(np.diff(rect, axis=0), axis=1)
+                deepest = max(deepest, sides.min())
+    assert deepest < 1e-3
+    pack = read_pack(packed_run / "pack.h5")
+    vertices = np.vstack([bodies.world_polygon(i) for i in range(bodies.n)])
+    for w in range(4):
+        reach = (vertices - pack.walls.point[w]) @ pack.walls.normal[w]
+        assert reach.min() > -1e-3
+
+
+def test_units_and_size_distribution(packed_run):
+    bodies = read_pack(packed_run / "pack.h5").bodies
+    assert np.mean(2 * bodies.radius_eq) == pytest.approx(1.0, rel=1e-12)
+    assert np.mean(bodies.mass) == pytest.approx(1.0, rel=1e-12)
+    # Unclipped pentagons keep the circle of their disc: diameters uniform on [1-a, 1+a] × scale.
+    regular = np.array([len(bodies.polygon(i)) == 5 for i in range(bodies.n)])
+    d = 2 * bodies.radius_bound[regular]
+    scale = np.mean(2 * bodies.radius_eq) / np.mean(2 * bodies.radius_eq[regular]) * np.mean(d)
+    a = 0.5
+    p = stats.kstest(d / scale, stats.uniform(loc=1 - a, scale=2 * a).cdf).pvalue
+    assert p > 0.01
+    assert d.min() / scale >= 1 - a - 0.05 and d.max() / scale <= 1 + a + 0.05
+
+
+def test_unclipped_grains_are_regular_pentagons_of_one_orientation(packed_run):
+    bodies = read_pack(packed_run / "pack.h5").bodies
+    n_clipped = read_pack(packed_run / "pack.h5").attrs["n_clipped"]
+    regular = [i for i in range(bodies.n) if is_regular_pentagon(bodies.polygon(i))]
+    assert len(regular) == bodies.n - n_clipped
+    for i in regular:
+        local = bodies.polygon(i)
+        world_angle = np.arctan2(local[:, 1], local[:, 0]) + bodies.angle[i]
+        steps = np.mod(world_angle - world_angle[0], 2 * np.pi / 5)
+        np.testing.assert_allclose(np.minimum(steps, 2 * np.pi / 5 - steps), 0, atol=1e-9)
+        assert np.mod(world_angle[0], 2 * np.pi / 5) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_clipped_grains_are_convex_and_lie_flat_on_the_walls(packed_run):
+    pack = read_pack(packed_run / "pack.h5")
+    bodies = pack.bodies
+    y_bottom, y_top = pack.walls.point[WALL_BOTTOM, 1], pack.walls.point[WALL_TOP, 1]
+    clipped = 0
+    for i in range(bodies.n):
+        if is_regular_pentagon(bodies.polygon(i)):
+            continue
+        clipped += 1
+        p = bodies.world_polygon(i)
+        e = np.roll(p, -1, axis=0) - p
+        cross = e[:, 0] * np.roll(e[:, 1], -1) - e[:, 1] * np.roll(e[:, 0], -1)
+        assert np.all(cross > 0)
+        on_bottom = np.abs(p[:, 1] - y_bottom) < 1e-9
+        on_top = np.abs(p[:, 1] - y_top) < 1e-9
+        assert on_bottom.sum() >= 2 or on_top.sum() >= 2
+    assert clipped == pack.attrs["n_clipped"] - pack.attrs["n_dropped"] > 0
+    for side in ("bottom", "top"):
+        assert 0.0 < pack.attrs[f"wall_coverage_{side}"] <= 1.0
+
+
+def test_contact_and_bond_orientations_are_near_isotropic(packed_run):
+    """Fabric anisotropy 2 (λ1 - λ2): about 2/sqrt(n) for n random directions."""
+    bodies = read_pack(packed_run / "pack.h5").bodies
+    pairs, _ = delaunay_pairs(bodies.center, bodies.radius_eq, 1.5)
+    interior = interior_mask(bodies.center, bodies.radius_eq, margin=1.0)
+    inner = pairs[interior[pairs[:, 0]] & interior[pairs[:, 1]]]
+    edges = bodies.center[inner[:, 1]] - bodies.center[inner[:, 0]]
+    assert fabric_anisotropy(edges) < 4 / np.sqrt(len(edges))
+    shapes = polygons(bodies)
+    near = [(i, j) for i, j in pairs if shapes[i].distance(shapes[j]) < 0.05]
+    normals = np.array([bodies.center[j] - bodies.center[i] for i, j in near])
+    assert fabric_anisotropy(normals) < 4 / np.sqrt(len(normals))
+
+
+def test_same_seed_same_packing_other_seed_another(packed_run, tmp_path):
+    config = write_config(tmp_path / "tiny.yaml")
+    assert invoke("pack", config, "--out", tmp_path / "again").exit_code == 0
+    assert invoke("pack", config, "--out", tmp_path / "other", "--set", "seed=8").exit_code == 0
+    with h5py.File(packed_run / "pack.h5") as a, h5py.File(tmp_path / "again" / "pack.h5") as b, \
+            h5py.File(tmp_path / "other" / "pack.h5") as c:
+        for name in ("center", "angle", "vertices", "mass", "inertia"):
+            assert np.array_equal(a["bodies"][name][()], b["bodies"][name][()]), name
+        assert not np.array_equal(a["bodies/center"][()], c["bodies/center"][()])
+
+
+def test_unreachable_target_stops_with_exit_code_1_and_the_fraction_reached(tmp_path):
+    config = write_config(tmp_path / "dense.yaml", {"particles": {"n": 60},
+                                                    "compaction": {"target_solid_fraction": 0.95}})
+    result = invoke("pack", config, "--out", tmp_path / "dense")
+    assert result.exit_code == 1
+    assert "φ =" in result.output and "0.95" in result.output
+    assert not (tmp_path / "dense" / "pack.h5").exists()
+
+
+def test_loose_target(tmp_path):
+    config = write_config(tmp_path / "loose.yaml",
+                          {"compaction": {"target_solid_fraction": 0.6}})
+    assert invoke("pack", config, "--out", tmp_path / "loose").exit_code == 0
+    assert read_pack(tmp_path / "loose" / "pack.h5").attrs["solid_fraction"] == pytest.approx(
+        0.6, abs=0.005)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("target", [0.6, 0.7, 0.8, 0.84])
+def test_targets_from_loose_to_dense_at_300_grains(tmp_path, target):
+    config = write_config(tmp_path / "c.yaml", {"particles": {"n": 300},
+                                                "compaction": {"target_solid_fraction": target}})
+    assert invoke("pack", config, "--out", tmp_path / "r").exit_code == 0
+    attrs = read_pack(tmp_path / "r" / "pack.h5").attrs
+    assert attrs["solid_fraction"] == pytest.approx(target, abs=0.005)
+    assert attrs["aspect_ratio"] == pytest.approx(1.2, abs=0.01)
