@@ -59,6 +59,7 @@ class Compaction(_Section):
     mix_steps: int = Field(100, ge=1)
     mix_velocity: float = Field(0.05, ge=0)
     mu: float = Field(0.0, ge=0)
+    rotation: Literal["free", "locked"] = "free"
     max_steps: int = Field(200000, ge=1)
 
 

@@ -13,7 +13,7 @@ TINY = {
     "seed": 7,
     "particles": {"n": 100},
     "compaction": {"target_solid_fraction": 0.78},
-    "loading": {"velocity": 2.0e-4, "record_every": 10, "snapshot_every": 400,
+    "loading": {"velocity": 1.0e-4, "record_every": 10, "snapshot_every": 400,
                 "checkpoint_every": 1000, "max_strain": 0.02},
 }
 

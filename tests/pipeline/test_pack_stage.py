@@ -76,17 +76,28 @@ def test_units_and_size_distribution(packed_run):
     assert d.min() / scale >= 1 - a - 0.05 and d.max() / scale <= 1 + a + 0.05
 
 
-def test_unclipped_grains_are_regular_pentagons_of_one_orientation(packed_run):
+def test_unclipped_grains_are_regular_pentagons(packed_run):
     bodies = read_pack(packed_run / "pack.h5").bodies
     n_clipped = read_pack(packed_run / "pack.h5").attrs["n_clipped"]
     regular = [i for i in range(bodies.n) if is_regular_pentagon(bodies.polygon(i))]
     assert len(regular) == bodies.n - n_clipped
+
+
+def test_locked_rotations_keep_one_orientation(tmp_path):
+    config = write_config(tmp_path / "locked.yaml", {
+        "particles": {"n": 60, "orientation": 0.3},
+        "compaction": {"target_solid_fraction": 0.7, "rotation": "locked"}})
+    assert invoke("pack", config, "--out", tmp_path / "locked").exit_code == 0
+    bodies = read_pack(tmp_path / "locked" / "pack.h5").bodies
+    regular = [i for i in range(bodies.n) if is_regular_pentagon(bodies.polygon(i))]
+    assert len(regular) > bodies.n / 2
     for i in regular:
         local = bodies.polygon(i)
         world_angle = np.arctan2(local[:, 1], local[:, 0]) + bodies.angle[i]
         steps = np.mod(world_angle - world_angle[0], 2 * np.pi / 5)
         np.testing.assert_allclose(np.minimum(steps, 2 * np.pi / 5 - steps), 0, atol=1e-9)
-        assert np.mod(world_angle[0], 2 * np.pi / 5) == pytest.approx(0.0, abs=1e-9)
+        offset = np.mod(world_angle[0] - 0.3, 2 * np.pi / 5)
+        assert min(offset, 2 * np.pi / 5 - offset) == pytest.approx(0.0, abs=1e-9)
 
 
 def test_clipped_grains_are_convex_and_lie_flat_on_the_walls(packed_run):

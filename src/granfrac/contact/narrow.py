@@ -22,9 +22,9 @@ from numba import njit
 
 from granfrac.geometry.polygon import MAX_VERTICES
 
-# Ties between candidate faces are decided in favour of body A (or of the edge that follows the
-# support vertex) unless the other wins by more than TIE_REL × the longest edge: rounding noise
-# must not flip the choice between two exactly parallel faces.
+# Ties between candidate faces are decided in favour of body A, of the lower face index, or of the
+# edge that follows the support vertex, unless the other wins by more than TIE_REL × an edge
+# length: rounding noise must not flip the choice between two equally good faces.
 TIE_REL = 1e-10
 # When overlapping, B's face becomes the reference only if its separation beats A's by more than
 # FLIP_REL × the penetration depth as well: a stable choice, at the cost of a gap at most this
@@ -52,7 +52,8 @@ def world_vertices(center, angle, vertex_offsets, vertices, out):
 @njit(cache=True)
 def _max_face_separation(va, vb, stop):
     """Separating-axis test over the faces of A: returns (s, f, h) with
-    s = max_f min_j n_f · (b_j − a_f), f the face reaching it and h the longest edge of A.
+    s = max_f min_j n_f · (b_j − a_f), f the face reaching it (the first one, up to the tie
+    tolerance) and h the longest edge of A.
 
     Face f joins a_f to a_{f+1}; its outward normal is n_f = (e_y, −e_x) / |e|. Stops early,
     with s > stop, as soon as one face separates the polygons by more than ``stop``.
@@ -73,7 +74,7 @@ def _max_face_separation(va, vb, stop):
         for j in range(vb.shape[0]):
             lowest = min(lowest, ey * (vb[j, 0] - va[f, 0]) - ex * (vb[j, 1] - va[f, 1]))
         sep = lowest / length
-        if sep > best:
+        if sep > best + TIE_REL * length:
             best = sep
             face = f
             if sep > stop:
@@ -118,8 +119,8 @@ def _clip_manifold(ref, inc, face, ref_is_b, alert, gap, normal, point, feature)
 
     The incident edge is the one most anti-parallel to the reference normal n: it starts or ends
     at the support vertex of ``inc`` in the direction −n. A kept point P of the incident edge
-    has gap n · (P − r_f) and contact point P − gap n / 2. ``ref_is_b`` says which body gives
-    the reference face; the manifold normal is then −n, from A to B.
+    has gap n · (P − r_f) and contact point P − gap n / 2. ``ref_is_b`` says that ``ref`` is
+    body B; the manifold normal is then −n, so that it points from A to B.
     """
     nr = ref.shape[0]
     ni = inc.shape[0]
@@ -265,7 +266,7 @@ def collide_polygon_disc(va, cb, rb, alert, gap, normal, point, feature):
         if length == 0.0:
             continue
         sep = (ey * (cb[0] - va[f, 0]) - ex * (cb[1] - va[f, 1])) / length
-        if sep > s:
+        if sep > s + TIE_REL * length:
             s = sep
             face = f
     if s - rb > alert:

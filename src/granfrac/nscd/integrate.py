@@ -49,8 +49,11 @@ def world_vertices(q, rot, vertex_offsets, vertices, n_bodies, out):
 
 @njit(cache=True)
 def kinetic_energy(v, inv_m, n_bodies):
-    """Σ ½ m |v|² + ½ I ω² over the grains; NaN if any velocity is not finite."""
+    """Σ ½ m |v|² + ½ I ω² over the grains (a locked rotation, inv_m = 0, adds nothing);
+    NaN if any velocity is not finite."""
     e = 0.0
     for b in range(n_bodies):
-        e += 0.5 * (v[b, 0] ** 2 + v[b, 1] ** 2) / inv_m[b, 0] + 0.5 * v[b, 2] ** 2 / inv_m[b, 2]
+        e += 0.5 * (v[b, 0] ** 2 + v[b, 1] ** 2) / inv_m[b, 0]
+        if inv_m[b, 2] > 0.0:
+            e += 0.5 * v[b, 2] ** 2 / inv_m[b, 2]
     return e

@@ -4,9 +4,10 @@ No gravity. The box shrinks from its deposited size to the final one, W_f = sqrt
 H_f = α W_f (A the grains' area, φ the target, α the aspect ratio), both pairs of walls moving
 at constant speeds chosen so that they arrive together: the faster pair at
 ``compaction.wall_velocity`` each. So φ and the aspect ratio reach their targets at the same
-step. The grains translate but do not turn while packing, so that the polygons keep the one
-orientation they were given (the paper's "same arbitrary orientation for all pentagons").
-Every ``mix_every`` steps the walls stop, the grains get random velocities (normal, of
+step. With ``compaction.rotation: locked`` the grains translate but do not turn, so that the
+polygons keep the one orientation they were given; they then jam near φ ≈ 0.75 (pentagons of
+one orientation cannot fill more), so the default lets them turn, which the paper's φ = 0.84
+needs. Every ``mix_every`` steps the walls stop, the grains get random velocities (normal, of
 standard deviation ``mix_velocity``) and
 ``mix_steps`` steps are taken with frictionless elastic shocks (e = 1, μ = 0), after which every
 velocity is set to zero (the paper's §3.1). At the target the walls stop, a last mixing cycle
@@ -88,7 +89,8 @@ def compact(bodies: Bodies, walls: Walls, config: Config, final_width: float,
     width, height = box_size(walls)
     vx, vy, duration = wall_speeds(width, height, final_width, final_height, c.wall_velocity)
     engine = Engine(bodies, walls, step_parameters(config, mu_pp=c.mu, mu_pw=c.mu))
-    engine.lock_rotations()
+    if c.rotation == "locked":
+        engine.lock_rotations()
     n_moves = int(np.ceil(duration / config.time.dt))
     cycles, largest_overlap = 0, 0.0
     phi = grain_area / (width * height)

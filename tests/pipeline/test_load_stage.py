@@ -1,0 +1,203 @@
+"""bond -> load on a tiny sample: an elastic start, a peak and a drop, quasi-static walls,
+irreversible breakage, an exact resume, and the refusals of bad inputs."""
+
+import shutil
+
+import numpy as np
+import pytest
+
+from conftest import invoke, write_config
+from granfrac.io.bonds import read_bonds
+from granfrac.io.load import read_load
+from granfrac.io.pack import read_pack, write_pack
+from granfrac.progress import null_progress
+from granfrac.stages import load as load_stage
+
+
+def mean_stress(series):
+    return 0.5 * (series["stress_top"] + series["stress_bottom"])
+
+
+def test_bond_stage_builds_the_network_and_removes_the_lateral_walls(loaded_run):
+    bonded = read_bonds(loaded_run / "bonds.h5")
+    assert bonded.bonds.n == 2 * bonded.attrs["n_pairs"]
+    assert 4.5 < bonded.attrs["coordination"] < 6.1  # a tiny sample: many grains on the hull
+    assert list(bonded.walls.active) == [True, True, False, False]
+
+
+def test_elastic_start_peak_and_drop(loaded_run):
+    series = read_load(loaded_run / "load.h5").series
+    stress, strain = mean_stress(series), series["strain"]
+    peak = int(np.argmax(stress))
+    assert 0 < peak < len(stress) - 1
+    first_third = strain <= strain[peak] / 3
+    fit = np.polyfit(strain[first_third], stress[first_third], 1)
+    residual = stress[first_third] - np.polyval(fit, strain[first_third])
+    r2 = 1 - np.sum(residual**2) / np.sum((stress[first_third] - stress[first_third].mean())**2)
+    assert r2 >= 0.995
+    assert fit[0] > 0
+    assert stress[peak:].min() <= 0.6 * stress[peak]  # a drop of at least 40 %
+
+
+def wall_mismatch(series):
+    """|σ_top - σ_bottom| / σ over the records before the peak where σ > 10 % of the peak."""
+    stress = mean_stress(series)
+    peak = int(np.argmax(stress))
+    loaded = slice(int(np.argmax(stress > 0.1 * stress[peak])), peak)
+    gap = np.abs(series["stress_top"][loaded] - series["stress_bottom"][loaded])
+    return gap / stress[loaded], series["n_broken"][loaded]
+
+
+def test_walls_agree_before_the_peak(loaded_run):
+    """Quasi-static: the two walls carry the same stress. On 100 grains one breakage is a
+    jolt of a few per cent of the stress, so the strict 5 % bound on every record is checked on
+    the demo sample (slow test); here: 1 % while intact, 5 % on 95 % of the records."""
+    mismatch, broken = wall_mismatch(read_load(loaded_run / "load.h5").series)
+    assert mismatch[broken == 0].max() < 0.01
+    assert np.quantile(mismatch, 0.95) < 0.05
+
+
+def test_breakage_is_irreversible(loaded_run):
+    stored = read_load(loaded_run / "load.h5")
+    assert np.all(np.diff(stored.series["broken_fraction"]) >= 0)
+    broken = [s.broken for s in stored.snapshots]
+    for earlier, later in zip(broken, broken[1:]):
+        assert np.all(later[earlier])
+    assert stored.attrs["status"] == "finished"
+    assert stored.attrs["stop_reason"] in ("stress_drop", "max_strain")
+
+
+class Interrupt(Exception):
+    pass
+
+
+def test_resume_continues_a_killed_run_to_the_same_series(loaded_run, tmp_path):
+    """Kill the load stage after its first checkpoint, resume it: the series, snapshots and
+    final state are bit-identical to the uninterrupted run's."""
+    run = tmp_path / "run"
+    run.mkdir()
+    for name in ("pack.h5", "bonds.h5"):
+        shutil.copy(loaded_run / name, run / name)
+    checkpoint_every = read_bonds(run / "bonds.h5")
+    reference = read_load(loaded_run / "load.h5")
+    every = 1000  # the fixture config's checkpoint_every
+
+    def kill_after_checkpoint(phase, done, total, **fields):
+        if (run / "load.h5").exists():
+            raise Interrupt
+
+    with pytest.raises(Interrupt):
+        load_stage.run(run, kill_after_checkpoint)
+    killed = read_load(run / "load.h5")
+    assert killed.attrs["status"] == "running" and killed.checkpoint_step == every
+    assert checkpoint_every is not None
+    result = invoke("load", run, "--resume")
+    assert result.exit_code == 0, result.output
+    resumed = read_load(run / "load.h5")
+    assert resumed.series.keys() == reference.series.keys()
+    for name in reference.series:
+        if name not in ("wall_time",):
+            np.testing.assert_array_equal(resumed.series[name], reference.series[name], name)
+    assert len(resumed.snapshots) == len(reference.snapshots)
+    np.testing.assert_array_equal(resumed.snapshots[-1].center, reference.snapshots[-1].center)
+    np.testing.assert_array_equal(resumed.snapshots[-1].broken, reference.snapshots[-1].broken)
+
+
+def test_resume_without_a_checkpoint_is_refused(packed_run, tmp_path):
+    run = tmp_path / "run"
+    shutil.copytree(packed_run, run)
+    result = invoke("load", run, "--resume")
+    assert result.exit_code == 2
+    assert "resume" in result.output
+
+
+def _pack_with(packed_run, tmp_path, keep, centers=None):
+    """A copy of the tiny packing reduced to the grains ``keep`` (and moved to ``centers``)."""
+    stored = read_pack(packed_run / "pack.h5")
+    b = stored.bodies
+    shapes = [b.polygon(i) for i in keep]
+    from granfrac.geometry.polygon import bodies_from_shapes
+    bodies = bodies_from_shapes(shapes, b.center[keep] if centers is None else centers,
+                                b.angle[keep])
+    run = tmp_path / "few"
+    run.mkdir()
+    write_pack(run / "pack.h5", bodies, stored.walls, stored.config_yaml, stored.seed,
+               dict(stored.attrs, n_particles=bodies.n))
+    return run
+
+
+def test_two_grains_are_refused(packed_run, tmp_path):
+    run = _pack_with(packed_run, tmp_path, [0, 1])
+    result = invoke("bond", run)
+    assert result.exit_code == 2
+    assert "3" in result.output and "grain" in result.output
+
+
+def test_collinear_centres_are_refused(packed_run, tmp_path):
+    centers = np.array([[1.0, 1.0], [2.0, 1.0], [3.0, 1.0], [4.0, 1.0]])
+    run = _pack_with(packed_run, tmp_path, [0, 1, 2, 3], centers)
+    result = invoke("bond", run)
+    assert result.exit_code == 2
+    assert "collinear" in result.output
+
+
+def test_z_target_reduces_the_coordination(packed_run, tmp_path):
+    run = tmp_path / "z4"
+    shutil.copytree(packed_run, run)
+    from granfrac.stages import bond
+    from granfrac.config import config_from_yaml_text
+    stored = read_pack(run / "pack.h5")
+    config = config_from_yaml_text(stored.config_yaml)
+    data = config.model_dump()
+    data["cohesion"]["z_target"] = 4.0
+    write_pack(run / "pack.h5", stored.bodies, stored.walls,
+               type(config).model_validate(data).to_yaml(), stored.seed, stored.attrs)
+    bond.run(run, null_progress)
+    assert read_bonds(run / "bonds.h5").attrs["coordination"] == pytest.approx(4.0, abs=0.02)
+
+
+def test_explicit_option_refuses_stiff_bonds_from_the_command_line(tmp_path):
+    config = write_config(tmp_path / "stiff.yaml", {"particles": {"n": 40},
+                                                    "compaction": {"target_solid_fraction": 0.7}})
+    result = invoke("run", config, "--out", tmp_path / "stiff", "--set",
+                    "cohesion.integration=explicit", "--set", "cohesion.E=1.0e4")
+    assert result.exit_code == 2
+    assert "explicit" in result.output and "time.dt <=" in result.output
+    assert not (tmp_path / "stiff" / "load.h5").exists()
+
+
+def band_share(centres: np.ndarray, weights: np.ndarray, width: float) -> float:
+    """Largest share of the weight in one straight band of the given width (any angle)."""
+    best = 0.0
+    for angle in np.linspace(0, np.pi, 90, endpoint=False):
+        u = centres @ np.array([np.cos(angle), np.sin(angle)])
+        order = np.argsort(u)
+        cumulative = np.concatenate([[0.0], np.cumsum(weights[order])])
+        upper = np.searchsorted(u[order], u[order] + width, side="right")
+        best = max(best, float(np.max(cumulative[upper] - cumulative[:-1])))
+    return best / float(weights.sum())
+
+
+@pytest.mark.slow
+def test_demo_sample_fractures_quasi_statically_along_a_band(tmp_path):
+    """configs/demo.yaml end to end: elastic start, peak, 40 % drop, walls within 5 % before
+    the peak, breakage localised: the broken interactions of the last snapshot fill a band of
+    width 0.2 × the sample width more than twice as much as the intact network does."""
+    from pathlib import Path
+    demo = Path(__file__).resolve().parents[2] / "configs" / "demo.yaml"
+    result = invoke("run", demo, "--out", tmp_path / "demo")
+    assert result.exit_code == 0, result.output
+    stored = read_load(tmp_path / "demo" / "load.h5")
+    series = stored.series
+    stress = mean_stress(series)
+    peak = int(np.argmax(stress))
+    assert stress[peak:].min() <= 0.6 * stress[peak]
+    mismatch, _ = wall_mismatch(series)
+    assert mismatch.max() < 0.05
+    bonded = read_bonds(tmp_path / "demo" / "bonds.h5").bonds
+    last = stored.snapshots[-1]
+    mid = 0.5 * (last.center[bonded.i] + last.center[bonded.j])
+    width = 0.2 * stored.attrs["sample_width"]
+    broken = band_share(mid, last.broken.astype(float), width)
+    everything = band_share(mid, np.ones(len(mid)), width)
+    assert broken > 2 * everything
