@@ -143,14 +143,18 @@ def explicit_bond_impulses(n_bonds, b_kn, b_kt, b_cn, b_ct, b_delta, b_broken, b
 
 
 @njit(cache=True)
-def update_bonds(n_bonds, b_i, b_j, b_normal, b_ri, b_rj, b_l0, b_length, b_dn_max, b_dt_max,
-                 b_delta, b_broken, b_u0, v, h, theta):
-    """End of step: new Δ and the breakage test; return the number of interactions broken now.
+def update_bonds(n_bonds, b_i, b_j, b_normal, b_ri, b_rj, b_l0, b_length, b_kn, b_kt, b_dn_max,
+                 b_dt_max, b_delta, b_broken, b_u0, v, h, theta, out):
+    """End of step: new Δ and the breakage test.
 
-    b_length (B,) must hold the end-of-step lengths (bond_frames at the new coordinates);
-    u⁺ is taken in the start-of-step frame, as in the sweep.
+    b_length (B,) must hold the end-of-step lengths (bond_lengths at the new coordinates);
+    u⁺ is taken in the start-of-step frame, as in the sweep. Returns the number of interactions
+    broken now, and fills out (2,) with the elastic energy ½ kn Δn² + ½ kt Δt² of the intact
+    interactions and the elastic energy of those that broke now.
     """
     n_new = 0
+    elastic = 0.0
+    released = 0.0
     for b in range(n_bonds):
         if b_broken[b]:
             continue
@@ -158,7 +162,13 @@ def update_bonds(n_bonds, b_i, b_j, b_normal, b_ri, b_rj, b_l0, b_length, b_dn_m
                                   b_rj[b, 1], b_normal[b, 0], b_normal[b, 1])
         b_delta[b, 1] += h * (theta * ut + (1.0 - theta) * b_u0[b, 1])
         b_delta[b, 0] = b_length[b] - b_l0[b]
+        energy = 0.5 * (b_kn[b] * b_delta[b, 0] ** 2 + b_kt[b] * b_delta[b, 1] ** 2)
         if b_delta[b, 0] > b_dn_max[b] or abs(b_delta[b, 1]) > b_dt_max[b]:
             b_broken[b] = True
             n_new += 1
+            released += energy
+        else:
+            elastic += energy
+    out[0] = elastic
+    out[1] = released
     return n_new

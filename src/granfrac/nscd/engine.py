@@ -16,11 +16,18 @@ from granfrac.cohesion import kernels as bond_kernels
 from granfrac.contact.broad import BroadPhase
 from granfrac.contact.detect import detect_contacts, remap_slots, remember_impulses
 from granfrac.nscd.contacts import assemble_contacts
+from granfrac.nscd.energy import contact_work, damping_work
 from granfrac.nscd.integrate import (free_velocities, kinetic_energy, update_positions,
                                      update_rotations, world_vertices)
 from granfrac.nscd.solver import solve_interactions
 from granfrac.state import (WALL_BOTTOM, WALL_LEFT, WALL_RIGHT, WALL_TOP, BondSet, Bodies,
                             Walls)
+
+
+# Cumulative energy terms (nscd.energy), recorded when StepParameters.track_energy is set;
+# elastic_energy is the current value, the others add up over the steps.
+ENERGY_TERMS = ("work_walls", "elastic_energy", "dissipated_friction", "dissipated_shocks",
+                "dissipated_damping", "released_breakage")
 
 
 @dataclass
@@ -39,6 +46,7 @@ class StepParameters:
     overlap_relaxation: float = 0.0
     gravity: tuple[float, float] = (0.0, 0.0)
     implicit_bonds: bool = True
+    track_energy: bool = False
 
 
 @dataclass
@@ -134,6 +142,8 @@ class Engine:
         self.b_u0 = np.zeros((n, 2))
         self.b_r = np.zeros((n, 2))
         self.n_broken = int(np.count_nonzero(b.broken))
+        self._bond_energy = np.zeros(2)
+        self.energy = dict.fromkeys(ENERGY_TERMS, 0.0)
 
     # -- scene changes ------------------------------------------------------------------------
 
@@ -204,10 +214,24 @@ class Engine:
         if nbond:
             bk.bond_lengths(nbond, b.i, b.j, self.b_pi, self.b_pj, self.q, self.rot,
                             self.b_length)
+            if p.track_energy:
+                self.energy["dissipated_damping"] += damping_work(
+                    nbond, b.i, b.j, self.b_normal, self.b_ri, self.b_rj, b.cn, b.ct, b.broken,
+                    self.b_u0, self.v, h, theta, p.implicit_bonds)
             n_broken_now = bk.update_bonds(nbond, b.i, b.j, self.b_normal, self.b_ri, self.b_rj,
-                                           b.l0, self.b_length, b.dn_max, b.dt_max, b.delta,
-                                           b.broken, self.b_u0, self.v, h, theta)
+                                           b.l0, self.b_length, b.kn, b.kt, b.dn_max, b.dt_max,
+                                           b.delta, b.broken, self.b_u0, self.v, h, theta,
+                                           self._bond_energy)
             self.n_broken += n_broken_now
+            self.energy["elastic_energy"] = self._bond_energy[0]
+            self.energy["released_breakage"] += self._bond_energy[1]
+        if p.track_energy:
+            friction, shocks, walls = contact_work(nc, self.c_i, self.c_j, self.c_normal,
+                                                   self.c_ri, self.c_rj, self.c_r, self.v_start,
+                                                   self.v, theta, nb)
+            self.energy["dissipated_friction"] += friction
+            self.energy["dissipated_shocks"] += shocks
+            self.energy["work_walls"] += walls
         remember_impulses(self.broad.n_pairs, nc, self.c_feature, self.c_slot, self.c_r,
                           self.slot_feature, self.slot_r)
         self.step_count += 1

@@ -22,7 +22,7 @@ from granfrac.errors import CheckpointError, ConfigError
 from granfrac.io.bonds import read_bonds
 from granfrac.io.load import SERIES, Snapshot, read_load, write_load
 from granfrac.io.pack import read_pack
-from granfrac.nscd.engine import Engine, StepParameters, StepStats
+from granfrac.nscd.engine import ENERGY_TERMS, Engine, StepParameters, StepStats
 from granfrac.progress import Progress
 from granfrac.stages import bond as bond_stage
 from granfrac.stages.guards import check_step
@@ -36,7 +36,8 @@ def loading_parameters(config: Config) -> StepParameters:
                           max_iter=config.solver.max_iter, alert=config.contact.alert,
                           margin=config.contact.margin, mu_pp=config.contact.mu_pp,
                           mu_pw=config.contact.mu_pw,
-                          implicit_bonds=config.cohesion.integration == "implicit")
+                          implicit_bonds=config.cohesion.integration == "implicit",
+                          track_energy=True)
 
 
 def check_explicit_stability(config: Config, engine: Engine) -> None:
@@ -69,6 +70,7 @@ class Test:
     max_residual: float = 0.0
     non_converged: int = 0
     wall_time: float = 0.0
+    kinetic0: float = 0.0
 
 
 def _record(engine: Engine, test: Test, stats: StepStats, energy: float) -> tuple[float, float]:
@@ -82,9 +84,23 @@ def _record(engine: Engine, test: Test, stats: StepStats, energy: float) -> tupl
                   stress_bottom=stress_bottom, broken_fraction=engine.n_broken / n_bonds,
                   n_broken=engine.n_broken, kinetic_energy=energy, iterations=stats.iterations,
                   residual=stats.residual, n_contacts=stats.n_contacts)
+    values.update(engine.energy)
+    values["energy_closure"] = energy_closure(engine.energy, energy, test.kinetic0)
     for name, value in values.items():
-        test.records[name].append(float(value))
+        test.records.setdefault(name, []).append(float(value))
     return strain, 0.5 * (stress_top + stress_bottom)
+
+
+def energy_closure(terms: dict, kinetic: float, kinetic0: float) -> float:
+    """(W_walls - ΔE_kin - E_elastic - dissipations - E_broken) / W_walls: the share of the
+    walls' work not accounted for (nscd.energy); 0 before the walls have done any work."""
+    work = terms["work_walls"]
+    if work <= 0.0:
+        return 0.0
+    spent = (kinetic - kinetic0 + terms["elastic_energy"] + terms["dissipated_friction"]
+             + terms["dissipated_shocks"] + terms["dissipated_damping"]
+             + terms["released_breakage"])
+    return (work - spent) / work
 
 
 def _snapshot(engine: Engine, strain: float) -> Snapshot:
@@ -109,7 +125,9 @@ def _checkpoint(engine: Engine, test: Test) -> dict[str, np.ndarray]:
                 counters=np.array([engine.step_count, engine.n_broken, test.sum_iterations,
                                    test.non_converged]),
                 reals=np.array([engine.time, test.peak_stress, test.max_residual,
-                                test.wall_time, test.width, test.height, test.top0]))
+                                test.wall_time, test.width, test.height, test.top0,
+                                test.kinetic0]),
+                energy=np.array([engine.energy[name] for name in ENERGY_TERMS]))
 
 
 def _restore(engine: Engine, checkpoint: dict[str, np.ndarray], test: Test) -> None:
@@ -126,7 +144,8 @@ def _restore(engine: Engine, checkpoint: dict[str, np.ndarray], test: Test) -> N
                              checkpoint["q_ref"])
         step, n_broken, sum_iterations, non_converged = (int(x) for x in checkpoint["counters"])
         (engine.time, test.peak_stress, test.max_residual, test.wall_time, test.width,
-         test.height, test.top0) = (float(x) for x in checkpoint["reals"])
+         test.height, test.top0, test.kinetic0) = (float(x) for x in checkpoint["reals"])
+        engine.energy.update(zip(ENERGY_TERMS, (float(x) for x in checkpoint["energy"])))
     except (KeyError, ValueError) as err:
         raise CheckpointError(f"the checkpoint does not match this run: {err}") from err
     engine.step_count, engine.n_broken = step, n_broken
@@ -171,7 +190,8 @@ def run(run_dir: Path, progress: Progress, resume: bool = False) -> Path:
     check_explicit_stability(config, engine)
     nb = engine.n_bodies
     width, height = box_size(pack.walls)
-    test = Test(width=width, height=height, top0=float(engine.q[nb + WALL_TOP, 1]))
+    test = Test(width=width, height=height, top0=float(engine.q[nb + WALL_TOP, 1]),
+                kinetic0=engine.kinetic_energy())
     path = run_dir / "load.h5"
     if resume:
         _resume_state(path, engine, test)
