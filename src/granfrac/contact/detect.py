@@ -15,10 +15,14 @@ from granfrac.contact.narrow import (collide_discs, collide_polygon_disc, collid
 from granfrac.state import DISC
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _collide(a, b, n_bodies, kind, q, radius_bound, vertex_offsets, world_vertices, wall_normal,
              alert, gap, normal, point, feature):
-    """Contact points of rows a and b (a may be a wall); normal from a to b."""
+    """Contact points of rows a and b (a may be a wall); normal from a to b.
+
+    The narrow-phase kernels are inlined (numba ``inline="always"``): a call that passes arrays
+    costs their reference counting, which made the pentagon pair three times slower.
+    """
     vb = world_vertices[vertex_offsets[b]:vertex_offsets[b + 1]]
     cb = q[b, :2]
     if a >= n_bodies:
@@ -28,6 +32,12 @@ def _collide(a, b, n_bodies, kind, q, radius_bound, vertex_offsets, world_vertic
             return collide_wall_disc(wp, wn, cb, radius_bound[b], alert, gap, normal, point,
                                      feature)
         return collide_wall_polygon(wp, wn, vb, alert, gap, normal, point, feature)
+    # The Verlet list holds pairs within alert + margin: most need no narrow phase this step.
+    dx = q[b, 0] - q[a, 0]
+    dy = q[b, 1] - q[a, 1]
+    reach = radius_bound[a] + radius_bound[b] + alert
+    if dx * dx + dy * dy > reach * reach:
+        return 0
     va = world_vertices[vertex_offsets[a]:vertex_offsets[a + 1]]
     ca = q[a, :2]
     if kind[a] == DISC:

@@ -49,7 +49,7 @@ def world_vertices(center, angle, vertex_offsets, vertices, out):
             out[k, 1] = center[i, 1] + s * x + c * y
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _max_face_separation(va, vb, stop):
     """Separating-axis test over the faces of A: returns (s, f, h) with
     s = max_f min_j n_f · (b_j − a_f), f the face reaching it (the first one, up to the tie
@@ -82,7 +82,7 @@ def _max_face_separation(va, vb, stop):
     return best, face, longest
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _closest_vertices(va, vb):
     """Indices (i, j) of the closest pair of vertices a_i, b_j, and their squared distance."""
     best = math.inf
@@ -100,7 +100,7 @@ def _closest_vertices(va, vb):
     return bi, bj, best
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _in_normal_cone(v, i, wx, wy):
     """True if the direction w lies in the normal cone of the polygon at vertex i:
     w · (v_{i−1} − v_i) <= 0 and w · (v_{i+1} − v_i) <= 0."""
@@ -112,7 +112,7 @@ def _in_normal_cone(v, i, wx, wy):
     return back <= 0.0 and ahead <= 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _clip_manifold(ref, inc, face, ref_is_b, alert, gap, normal, point, feature):
     """Face-based manifold: clip the incident edge of ``inc`` to the side planes of ``face`` of
     ``ref`` (Sutherland–Hodgman on one segment) and keep the points with separation <= alert.
@@ -196,7 +196,7 @@ def _clip_manifold(ref, inc, face, ref_is_b, alert, gap, normal, point, feature)
     return count
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _face_manifold(va, vb, fa, fb, ref_is_b, alert, gap, normal, point, feature):
     """The manifold on A's face fa, or on B's face fb if ``ref_is_b``."""
     if ref_is_b:
@@ -204,7 +204,7 @@ def _face_manifold(va, vb, fa, fb, ref_is_b, alert, gap, normal, point, feature)
     return _clip_manifold(va, vb, fa, False, alert, gap, normal, point, feature)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def collide_polygons(va, vb, alert, gap, normal, point, feature):
     """Contact manifold of two convex polygons A and B, up to two points.
 
@@ -253,7 +253,7 @@ def collide_polygons(va, vb, alert, gap, normal, point, feature):
     return count
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def collide_polygon_disc(va, cb, rb, alert, gap, normal, point, feature):
     """Contact of a convex polygon A (va (na, 2) world vertices, counter-clockwise) and a disc B
     of centre cb (2,) and radius rb: at most one point, feature 0. Outputs as collide_polygons.
@@ -307,7 +307,7 @@ def collide_polygon_disc(va, cb, rb, alert, gap, normal, point, feature):
     return 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def collide_discs(ca, ra, cb, rb, alert, gap, normal, point, feature):
     """Contact of two discs (centres (2,), radii): gap = |cb − ca| − ra − rb along cb − ca, at
     most one point, feature 0. Concentric discs take the normal (1, 0)."""
@@ -330,7 +330,7 @@ def collide_discs(ca, ra, cb, rb, alert, gap, normal, point, feature):
     return 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def collide_wall_polygon(wall_point, wall_normal, vb, alert, gap, normal, point, feature):
     """Contact of a wall (the line through wall_point (2,) with unit normal wall_normal (2,)
     pointing into the sample) and a polygon B (vb (nb, 2) world vertices).
@@ -368,7 +368,7 @@ def collide_wall_polygon(wall_point, wall_normal, vb, alert, gap, normal, point,
     return count
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def collide_wall_disc(wall_point, wall_normal, cb, rb, alert, gap, normal, point, feature):
     """Contact of a wall (as in collide_wall_polygon) and a disc B: gap = n · (cb − wall_point)
     − rb, contact point cb − (rb + gap / 2) n, feature 0; at most one point."""
