@@ -191,9 +191,22 @@ def _run(call) -> None:
     """Call a stage with a progress reporter on stderr; print the path it wrote."""
     from granfrac.progress import make_reporter
 
+    _show_warnings()
     with make_reporter(sys.stderr) as progress:
         path = call(progress)
     click.echo(str(path))
+
+
+def _show_warnings() -> None:
+    """Stages warn through the ``granfrac`` logger; the command line prints those lines."""
+    import logging
+
+    logger = logging.getLogger("granfrac")
+    if not logger.handlers:
+        handler = logging.StreamHandler(sys.stderr)
+        handler.setFormatter(logging.Formatter("warning: %(message)s"))
+        logger.addHandler(handler)
+        logger.setLevel(logging.WARNING)
 
 
 def _pick_run_dir(given: Path | None) -> Path:

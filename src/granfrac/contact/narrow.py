@@ -157,17 +157,19 @@ def _clip_manifold(ref, inc, face, ref_is_b, alert, gap, normal, point, feature)
     # Tangential coordinates of the incident edge along the face (0 at r_face, length at r_f1).
     # u1 − u2 = −|e| n · n_edge > 0: the support vertex's normal cone holds −n, so one of its
     # edges has n · n_edge < 0. P(λ) = v1 + λ (v2 − v1) is clipped to 0 <= u(λ) <= length.
-    # The side planes are widened by TIE_REL × length, so that rounding cannot empty the interval
-    # of an edge that meets a plane at one end only; an interval shorter than that is one point.
     u1 = tx * (inc[i1, 0] - ref[face, 0]) + ty * (inc[i1, 1] - ref[face, 1])
     u2 = tx * (inc[i2, 0] - ref[face, 0]) + ty * (inc[i2, 1] - ref[face, 1])
+    lam_lo = max(0.0, (u1 - length) / (u1 - u2))
+    lam_hi = min(1.0, u1 / (u1 - u2))
+    # The clipped edge's extent along the face; within TIE_REL × length of zero (either sign,
+    # as rounding may leave an edge that meets a side plane at one end just outside it) it is
+    # one point; below that, the edge lies wholly past a side plane.
+    extent = (lam_hi - lam_lo) * (u1 - u2)
     slack = TIE_REL * length
-    lam_lo = max(0.0, (u1 - length - slack) / (u1 - u2))
-    lam_hi = min(1.0, (u1 + slack) / (u1 - u2))
-    if lam_lo > lam_hi:  # the incident edge lies wholly past one side plane
+    if extent < -slack:
         return 0
     ends = 2
-    if (lam_hi - lam_lo) * (u1 - u2) <= slack:
+    if extent <= slack:
         ends = 1
         lam_lo = 0.5 * (lam_lo + lam_hi)
     # Each end of the clipped edge is named by the reference vertex and the incident vertex at

@@ -10,6 +10,7 @@ bonds have broken, so that noise before any damage cannot stop it), or at ``max_
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,6 +29,9 @@ from granfrac.stages import bond as bond_stage
 from granfrac.stages.guards import check_step
 from granfrac.stages.sample import box_size
 from granfrac.state import WALL_BOTTOM, WALL_TOP
+
+
+logger = logging.getLogger(__name__)
 
 
 def loading_parameters(config: Config) -> StepParameters:
@@ -231,4 +235,11 @@ def run(run_dir: Path, progress: Progress, resume: bool = False) -> Path:
     test.wall_time = time.perf_counter() - started
     _write(path, engine, test, bonded.config_yaml, bonded.seed, bonds_path, "finished",
            stop_reason)
+    share = test.non_converged / max(engine.step_count, 1)
+    if share > config.guards.max_nonconverged_share:
+        logger.warning(
+            f"{test.non_converged} of {engine.step_count} steps ({100 * share:.1f}%) stopped at "
+            f"solver.max_iter = {config.solver.max_iter} before reaching solver.tol = "
+            f"{config.solver.tol:g} (more than guards.max_nonconverged_share = "
+            f"{config.guards.max_nonconverged_share:g}); raise solver.max_iter or lower time.dt")
     return path
