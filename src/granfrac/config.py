@@ -47,7 +47,7 @@ class Box(_Section):
 
 
 class Deposit(_Section):
-    initial_solid_fraction: float = Field(0.35, gt=0, le=0.6)
+    initial_solid_fraction: float = Field(0.6, gt=0, le=0.6)
     gravity: float = Field(1e-2, gt=0)
     max_steps: int = Field(20000, ge=1)
 

@@ -281,6 +281,29 @@ def test_favoured_face_that_misses_the_incident_edge_gives_way():
                                / np.hypot(*normals_b[best_b]), atol=1e-12)
 
 
+def test_corners_touching_at_one_point():
+    # Rounding must not push the touching corner outside both faces' side planes.
+    tip = regular_polygon(3, 1.0, 0.0)  # a vertex at (1, 0)
+    corner = np.array([[1.0, 0.0], [2.0, 0.0], [2.0, 1.0]])
+    for a, b in ((tip, corner), (corner, tip)):
+        gap, normal, point, _ = manifold(collide_polygons, a, b, 0.25)
+        assert len(gap) == 1
+        assert abs(gap[0]) < 1e-15
+        np.testing.assert_allclose(point[0], (1.0, 0.0), atol=1e-9)
+        assert np.hypot(*normal) == pytest.approx(1.0)
+
+
+def test_symmetric_corner_overlap_keeps_its_reference_face():
+    # Four faces tie exactly: the lower-index face of A must win whatever the rounding.
+    diamond = regular_polygon(4, 0.375, 0.0)
+    results = set()
+    for theta in np.linspace(0, 2 * np.pi, 9):
+        nudge = 1e-12 * np.array([np.cos(theta), np.sin(theta)])
+        gap, normal, _, feature = manifold(collide_polygons, diamond, diamond + (0.25, 0.0) + nudge, 0.1)
+        results.add((tuple(np.round(normal, 6)), tuple(sorted(feature.tolist()))))
+    assert len(results) == 1
+
+
 def test_world_vertices_match_bodies():
     shapes = [regular_polygon(5, 0.5, 0.1), 0.4, np.array([[0, 0], [1.0, 0], [0, 2.0]])]
     bodies = bodies_from_shapes(shapes, [[1, 2], [3, 4], [-1, 0.5]], angle=[0.3, 0.0, 2.5])

@@ -1,8 +1,8 @@
 """Pack phase 1: discs placed on a loose lattice, then settled under gravity in a box.
 
-The lattice (a geometric deposit) puts the discs, in random order of size, on a square grid of
-spacing s = max(1.02 × largest diameter, sqrt(mean disc area / initial_solid_fraction)) with a
-random jitter that keeps them apart, in a box sized for the compaction that follows. The NSCD
+The geometric deposit lays the discs, in random order of size, in rows across a box sized for
+the compaction that follows, with gaps that give ``deposit.initial_solid_fraction``: the fall
+under gravity is then short, impacts are slow and the heap settles in few steps. The NSCD
 engine then lets them fall (gravity ``deposit.gravity``, inelastic, with the contact friction)
 until they are at rest, or until the heap is as dense as the compaction target (a loose target
 needs no more), or for ``deposit.max_steps``.
@@ -53,17 +53,40 @@ def deposit_width(radius: np.ndarray, config: Config) -> float:
     return float(final_width * max(widen, 1.02))
 
 
+def rows(radius: np.ndarray, width: float, gap: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """Discs laid left to right in rows across the box, ``gap`` apart, each row resting ``gap``
+    above the tallest disc of the row below. Returns (centres (N, 2) at mid-row, the vertical
+    room (N,) each disc has in its row, height of the stack)."""
+    centres = np.empty((radius.size, 2))
+    room = np.empty(radius.size)
+    x, y, row_start, row_top = gap, 0.0, 0, 0.0
+    for k, r in enumerate(radius):
+        if x + 2.0 * r + gap > width and k > row_start:
+            y, x, row_start = row_top, gap, k
+        centres[k, 0] = x + r
+        x += 2.0 * r + gap
+        tallest = 2.0 * radius[row_start:k + 1].max()
+        row_top = y + tallest + gap
+        centres[row_start:k + 1, 1] = y + gap + 0.5 * tallest
+        room[row_start:k + 1] = 0.5 * tallest - radius[row_start:k + 1]
+    return centres, room, row_top
+
+
 def lattice(radius: np.ndarray, width: float, initial_fraction: float,
             rng: np.random.Generator) -> tuple[np.ndarray, float, float]:
-    """Disc centres on a jittered square lattice: (centres (N, 2), box width, box height)."""
-    spacing = max(1.02 * 2.0 * radius.max(), np.sqrt(np.mean(np.pi * radius**2) / initial_fraction))
-    n_cols = max(int(width // spacing), 1)
-    n_rows = -(-radius.size // n_cols)
-    k = np.arange(radius.size)
-    room = 0.5 * spacing - radius
-    jitter = rng.uniform(-1.0, 1.0, (radius.size, 2)) * room[:, None]
-    centres = np.column_stack([(k % n_cols + 0.5) * spacing, (k // n_cols + 0.5) * spacing])
-    return centres + jitter, n_cols * spacing, n_rows * spacing
+    """A geometric deposit: the discs, in random order, laid in rows (``rows``) with the gap that
+    gives ``initial_fraction`` (or the densest rows when that fraction is out of reach), each
+    disc then moved up or down at random within its row so that the rows interlock as they
+    settle. Returns (centres (N, 2), box width, box height)."""
+    area = np.sum(np.pi * radius**2)
+    lo, hi = 1e-3, 2.0 * radius.max()
+    for _ in range(50):  # bisection on the gap: the fraction falls as the gap grows
+        gap = 0.5 * (lo + hi)
+        height = rows(radius, width, gap)[2]
+        lo, hi = (gap, hi) if area / (width * height) > initial_fraction else (lo, gap)
+    centres, room, height = rows(radius, width, hi)
+    centres[:, 1] += rng.uniform(-1.0, 1.0, radius.size) * room
+    return centres, width, height
 
 
 def deposit_discs(radius: np.ndarray, config: Config,
