@@ -20,9 +20,9 @@ import numpy as np
 
 from granfrac.config import Config
 from granfrac.errors import SimulationError
-from granfrac.nscd.engine import Engine
+from granfrac.nscd.engine import Engine, step_parameters
 from granfrac.progress import Progress
-from granfrac.stages.deposit import step_parameters
+from granfrac.stages.deposit import PACK_OVERLAP_RELAXATION
 from granfrac.stages.guards import check_step
 from granfrac.stages.sample import box_size
 from granfrac.state import WALL_BOTTOM, WALL_LEFT, WALL_RIGHT, WALL_TOP, Bodies, Walls
@@ -88,7 +88,8 @@ def compact(bodies: Bodies, walls: Walls, config: Config, final_width: float,
     target = grain_area / (final_width * final_height)
     width, height = box_size(walls)
     vx, vy, duration = wall_speeds(width, height, final_width, final_height, c.wall_velocity)
-    engine = Engine(bodies, walls, step_parameters(config, mu_pp=c.mu, mu_pw=c.mu))
+    engine = Engine(bodies, walls, step_parameters(config, mu_pp=c.mu, mu_pw=c.mu,
+                                                  overlap_relaxation=PACK_OVERLAP_RELAXATION))
     if c.rotation == "locked":
         engine.lock_rotations()
     n_moves = int(np.ceil(duration / config.time.dt))

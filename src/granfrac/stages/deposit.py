@@ -14,7 +14,7 @@ import numpy as np
 
 from granfrac.config import Config
 from granfrac.geometry.polygon import bodies_from_discs
-from granfrac.nscd.engine import Engine, StepParameters
+from granfrac.nscd.engine import Engine, step_parameters
 from granfrac.progress import Progress
 from granfrac.rng import stage_rng
 from granfrac.stages.guards import check_step
@@ -30,16 +30,6 @@ SETTLED_DISC_FRACTION = 0.8
 # Share of an existing overlap removed per step while packing (see nscd.contacts): the paper's
 # packings are overlap-free, while the θ-method keeps impact overlaps of h (1 - θ) |u_n|.
 PACK_OVERLAP_RELAXATION = 0.1
-
-
-def step_parameters(config: Config, **changes) -> StepParameters:
-    """The engine parameters of a config (time step, solver, contact), with changes."""
-    base = dict(overlap_relaxation=PACK_OVERLAP_RELAXATION, dt=config.time.dt, theta=config.solver.theta, tol=config.solver.tol,
-                max_iter=config.solver.max_iter, alert=config.contact.alert,
-                margin=config.contact.margin, mu_pp=config.contact.mu_pp,
-                mu_pw=config.contact.mu_pw)
-    base.update(changes)
-    return StepParameters(**base)
 
 
 def deposit_width(radius: np.ndarray, config: Config) -> float:
@@ -101,7 +91,8 @@ def deposit_discs(radius: np.ndarray, config: Config,
     discs = bodies_from_discs(radius, centres, config.particles.density)
     walls = box_walls(0.0, width, 0.0, height + 1.0)
     g = config.deposit.gravity
-    engine = Engine(discs, walls, step_parameters(config, gravity=(0.0, -g)))
+    engine = Engine(discs, walls, step_parameters(config, gravity=(0.0, -g),
+                                                 overlap_relaxation=PACK_OVERLAP_RELAXATION))
     grain_area = inscribed_area(radius, config.particles).sum()
     target = config.compaction.target_solid_fraction
     rest = REST_ENERGY * g * radius.size * float(np.mean(discs.mass))

@@ -23,7 +23,7 @@ from granfrac.errors import CheckpointError, ConfigError
 from granfrac.io.bonds import read_bonds
 from granfrac.io.load import SERIES, Snapshot, read_load, write_load
 from granfrac.io.pack import read_pack
-from granfrac.nscd.engine import ENERGY_TERMS, Engine, StepParameters, StepStats
+from granfrac.nscd.engine import ENERGY_TERMS, Engine, StepStats, step_parameters
 from granfrac.progress import Progress
 from granfrac.stages import bond as bond_stage
 from granfrac.stages.guards import check_step
@@ -32,16 +32,6 @@ from granfrac.state import WALL_BOTTOM, WALL_TOP
 
 
 logger = logging.getLogger(__name__)
-
-
-def loading_parameters(config: Config) -> StepParameters:
-    """The engine parameters under load: the config's time step, solver and friction."""
-    return StepParameters(dt=config.time.dt, theta=config.solver.theta, tol=config.solver.tol,
-                          max_iter=config.solver.max_iter, alert=config.contact.alert,
-                          margin=config.contact.margin, mu_pp=config.contact.mu_pp,
-                          mu_pw=config.contact.mu_pw,
-                          implicit_bonds=config.cohesion.integration == "implicit",
-                          track_energy=True)
 
 
 def check_explicit_stability(config: Config, engine: Engine) -> None:
@@ -190,7 +180,9 @@ def run(run_dir: Path, progress: Progress, resume: bool = False) -> Path:
     bonded = read_bonds(bonds_path)
     pack = read_pack(run_dir / "pack.h5")
     config = config_from_yaml_text(bonded.config_yaml, source=str(bonds_path))
-    engine = Engine(pack.bodies, bonded.walls, loading_parameters(config), bonded.bonds)
+    params = step_parameters(config, track_energy=True,
+                             implicit_bonds=config.cohesion.integration == "implicit")
+    engine = Engine(pack.bodies, bonded.walls, params, bonded.bonds)
     check_explicit_stability(config, engine)
     nb = engine.n_bodies
     width, height = box_size(pack.walls)

@@ -1,0 +1,357 @@
+"""Error against run time of the load stage: time step, solver tolerance and loading speed.
+
+One sample, the demo's (configs/demo.yaml), is packed once and bonded once, and cached under
+bench/out/accuracy/. Each of three ladders varies one setting, the others keeping the demo's
+values (time.dt = 0.1, solver.tol = 1e-4, loading.velocity = 1e-4); every run is the load stage
+on a copy of the sample whose stored config (pack.h5 and bonds.h5) carries the setting. So that
+the runs compare, they all share a strain window and a record spacing in strain (COMMON below):
+they record every RECORD_STRAIN of strain, stop at MAX_STRAIN (about twice the peak strain) or
+when the sample has lost all but STOP_DROP of its peak stress, and write no snapshot or
+checkpoint on the way.
+
+A run is compared with its ladder's reference, the finest setting that has finished: E_M (the
+report's fit), peak stress and peak strain, each as a relative error; and the stress–strain curve,
+as the relative L2 difference of the stress interpolated on the reference's records, over two
+windows: up to the reference's peak strain (the pre-peak curve) and up to 1.2 × it (the brief
+post-peak drop included).
+
+Each finished run is appended as one JSON line to bench/out/accuracy/runs.jsonl (settings,
+solver counts, times, the curve); a run already there is not run again, so an interrupted ladder
+goes on where it stopped and a partial ladder still gives a table. A run whose estimated time
+would overrun ``--budget`` (minutes of wall time since the start) is skipped. At the end the
+table is printed and written to bench/out/accuracy/table.md, the stress–strain curves to
+bench/out/accuracy/curves.png and the error against run time to docs/accuracy.png.
+
+    .venv/bin/python bench/accuracy.py [--budget 55] [--report-only]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from granfrac.config import Config, config_from_yaml_text, load_config
+from granfrac.io.bonds import read_bonds, write_bonds
+from granfrac.io.load import read_load
+from granfrac.io.pack import read_pack, write_pack
+from granfrac.progress import make_reporter, null_progress
+from granfrac.report.summary import axial_stress, summarize
+from granfrac.stages import bond, load, pack
+from granfrac.stages.sample import box_size
+
+ROOT = Path(__file__).resolve().parents[1]
+DEMO = ROOT / "configs" / "demo.yaml"
+OUT = ROOT / "bench" / "out" / "accuracy"
+SAMPLE = OUT / "sample"
+RESULTS = OUT / "runs.jsonl"
+FIGURE = ROOT / "docs" / "accuracy.png"
+
+# Each ladder: the config key it varies and its settings, coarsest first; the last is the
+# reference. The demo's value is in every ladder, and run once for all three.
+LADDERS = {
+    "time.dt": (0.4, 0.2, 0.1, 0.05, 0.025),
+    "solver.tol": (1e-2, 1e-3, 1e-4, 1e-5, 1e-6),
+    "loading.velocity": (1e-3, 3e-4, 1e-4, 3e-5, 1e-5),
+}
+RECORD_STRAIN = 5e-6
+MAX_STRAIN = 2.5e-3
+STOP_DROP = 0.05
+NEVER = 10**9  # steps between snapshots and checkpoints: none on the way
+PEAK_WINDOW = 1.2  # the whole-curve error runs up to this multiple of the reference peak strain
+
+
+def demo_settings() -> dict[str, float]:
+    """The demo's value of each ladder's key."""
+    config = load_config(DEMO)
+    return {key: getattr(getattr(config, key.split(".")[0]), key.split(".")[1])
+            for key in LADDERS}
+
+
+def run_name(settings: dict[str, float]) -> str:
+    """A run's name: its three settings, e.g. ``dt=0.1_tol=0.0001_velocity=0.0001``."""
+    return "_".join(f"{key.split('.')[1]}={value:g}" for key, value in settings.items())
+
+
+def ladder_settings(key: str, value: float) -> dict[str, float]:
+    """The settings of one rung: ``key = value``, the other keys at the demo's values."""
+    return {**demo_settings(), key: value}
+
+
+def all_settings() -> list[dict[str, float]]:
+    """Every distinct run, in running order: the demo's settings (a rung of all three
+    ladders), then each ladder from coarse to fine, so that the costly fine ends come last."""
+    runs = [demo_settings()]
+    for key, values in LADDERS.items():
+        runs += [ladder_settings(key, value) for value in values
+                 if ladder_settings(key, value) not in runs]
+    return runs
+
+
+def run_config(base: Config, settings: dict[str, float], height: float) -> Config:
+    """``base`` with ``settings`` and the common recording and stopping."""
+    data = base.model_dump()
+    for key, value in settings.items():
+        section, name = key.split(".")
+        data[section][name] = value
+    step_strain = settings["loading.velocity"] * settings["time.dt"] / height
+    data["loading"].update(max_strain=MAX_STRAIN, stop_drop=STOP_DROP, snapshot_every=NEVER,
+                           checkpoint_every=NEVER,
+                           record_every=max(1, round(RECORD_STRAIN / step_strain)))
+    return Config.model_validate(data)
+
+
+def prepare_sample() -> Path:
+    """Pack and bond the demo's sample once; return its directory."""
+    if not (SAMPLE / "bonds.h5").exists():
+        pack.run(load_config(DEMO), SAMPLE, null_progress)
+        bond.run(SAMPLE, null_progress)
+    return SAMPLE
+
+
+def sample_height(sample: Path) -> float:
+    return box_size(read_pack(sample / "pack.h5").walls)[1]
+
+
+def load_run(sample: Path, settings: dict[str, float]) -> dict:
+    """Run the load stage on a copy of the sample with ``settings``; return its JSON line.
+
+    The copy's pack.h5 and bonds.h5 hold the sample's arrays unchanged and the run's config,
+    which the load stage reads from bonds.h5.
+    """
+    packed, bonded = read_pack(sample / "pack.h5"), read_bonds(sample / "bonds.h5")
+    config = run_config(config_from_yaml_text(packed.config_yaml), settings,
+                        box_size(packed.walls)[1])
+    run_dir = OUT / "runs" / run_name(settings)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    write_pack(run_dir / "pack.h5", packed.bodies, packed.walls, config.to_yaml(), packed.seed,
+               packed.attrs)
+    write_bonds(run_dir / "bonds.h5", bonded.bonds, bonded.walls, config.to_yaml(),
+                bonded.seed, run_dir / "pack.h5", bonded.attrs)
+    load_average = os.getloadavg()[0]
+    cpu = time.process_time()
+    with make_reporter(sys.stderr, interval=30.0) as progress:
+        load.run(run_dir, progress)
+    cpu = time.process_time() - cpu
+    stored = read_load(run_dir / "load.h5")
+    summary = summarize(read_pack(run_dir / "pack.h5"), read_bonds(run_dir / "bonds.h5"), stored)
+    return dict(settings=settings, summary=summary, cpu_time_s=cpu,
+                load_average=[load_average, os.getloadavg()[0]],
+                stop_reason=stored.attrs["stop_reason"],
+                record_every=config.loading.record_every,
+                strain=stored.series["strain"].tolist(),
+                stress=axial_stress(stored.series).tolist())
+
+
+def read_results() -> dict[str, dict]:
+    """The finished runs, by name."""
+    if not RESULTS.exists():
+        return {}
+    lines = (json.loads(line) for line in RESULTS.read_text().splitlines() if line.strip())
+    return {run_name(r["settings"]): r for r in lines}
+
+
+def estimated_time(settings: dict[str, float], done: dict[str, dict], height: float) -> float:
+    """Wall seconds a run should take: its steps × the wall time per step of the finished run
+    nearest to it in the ladder it belongs to (the demo's run for the first of a ladder)."""
+    if not done:
+        return 0.0
+    varied = [key for key, value in settings.items() if value != demo_settings()[key]]
+    def distance(r):
+        return sum(abs(np.log(r["settings"][key] / settings[key])) for key in varied)
+    nearest = min(done.values(), key=distance)
+    per_step = nearest["summary"]["wall_time_s"] / nearest["summary"]["steps"]
+    return per_step * MAX_STRAIN * height / (settings["loading.velocity"] * settings["time.dt"])
+
+
+def run_ladders(budget_s: float) -> None:
+    """Run every setting not yet in RESULTS, in order, within the wall-time budget."""
+    sample = prepare_sample()
+    height = sample_height(sample)
+    started = time.perf_counter()
+    for settings in all_settings():
+        done = read_results()
+        name = run_name(settings)
+        if name in done:
+            continue
+        estimate = estimated_time(settings, done, height)
+        elapsed = time.perf_counter() - started
+        if elapsed + estimate > budget_s:
+            print(f"skip {name}: about {estimate / 60:.1f} min, {elapsed / 60:.1f} of "
+                  f"{budget_s / 60:.0f} min spent", file=sys.stderr)
+            continue
+        print(f"run {name} (about {estimate / 60:.1f} min)", file=sys.stderr, flush=True)
+        line = load_run(sample, settings)
+        with RESULTS.open("a") as f:
+            f.write(json.dumps(line) + "\n")
+
+
+def curve_error(run: dict, reference: dict, upto: float) -> float:
+    """Relative L2 difference of the run's stress and the reference's, on the reference's
+    records of strain <= ``upto`` (the run's stress interpolated there)."""
+    strain, stress = np.asarray(reference["strain"]), np.asarray(reference["stress"])
+    keep = strain <= upto
+    mine = np.interp(strain[keep], run["strain"], run["stress"])
+    return float(np.linalg.norm(mine - stress[keep]) / np.linalg.norm(stress[keep]))
+
+
+def relative(value: float | None, reference: float | None) -> float | None:
+    if value is None or reference is None:
+        return None
+    return (value - reference) / reference
+
+
+def compare(run: dict, reference: dict) -> dict:
+    """A run's measures and their errors against the reference."""
+    s, ref = run["summary"], reference["summary"]
+    peak = ref["peak_strain"]
+    return dict(
+        steps=s["steps"], wall_s=s["wall_time_s"], cpu_s=run["cpu_time_s"],
+        iterations=s["solver"]["mean_iterations"],
+        non_converged=s["solver"]["non_converged_steps"],
+        mismatch=s["quasi_static_mismatch"], young=s["young_modulus"],
+        peak_stress=s["peak_stress"], peak_strain=s["peak_strain"],
+        err_young=relative(s["young_modulus"], ref["young_modulus"]),
+        err_peak_stress=relative(s["peak_stress"], ref["peak_stress"]),
+        err_peak_strain=relative(s["peak_strain"], ref["peak_strain"]),
+        err_pre_peak=curve_error(run, reference, peak),
+        err_curve=curve_error(run, reference, PEAK_WINDOW * peak))
+
+
+def ladder_rows(results: dict[str, dict]) -> dict[str, list[tuple[float, dict | None]]]:
+    """For each ladder, its rungs in order: (value, comparison with the reference or None if
+    the rung has not run). The reference is the finest rung that has run."""
+    rows = {}
+    for key, values in LADDERS.items():
+        runs = [(value, results.get(run_name(ladder_settings(key, value)))) for value in values]
+        finished = [run for _, run in runs if run is not None]
+        rows[key] = [(value, compare(run, finished[-1]) if run else None)
+                     for value, run in runs]
+    return rows
+
+
+COLUMNS = ("steps", "wall (s)", "CPU (s)", "iter./step", "non-conv.", "mismatch", "E_M",
+           "σ_peak", "ε_peak", "Δ E_M", "Δ σ_peak", "Δ ε_peak", "curve ≤ ε_p", "curve ≤ 1.2 ε_p")
+
+
+def percent(x: float | None, signed: bool = True) -> str:
+    if x is None:
+        return "–"
+    return f"{100 * x:+.2g}%" if signed else f"{100 * x:.2g}%"
+
+
+def table(rows: dict[str, list[tuple[float, dict | None]]]) -> str:
+    """The Markdown table of every rung: measures, then errors against the reference."""
+    lines = ["| ladder | value | " + " | ".join(COLUMNS) + " |",
+             "|" + "---|" * (len(COLUMNS) + 2)]
+    for key, rungs in rows.items():
+        reference = max((i for i, (_, c) in enumerate(rungs) if c), default=None)
+        for i, (value, c) in enumerate(rungs):
+            if c is None:
+                lines.append(f"| `{key}` | {value:g} | not run |" + " |" * (len(COLUMNS) - 1))
+                continue
+            errors = [percent(c[name]) for name in
+                      ("err_young", "err_peak_stress", "err_peak_strain")]
+            errors += [percent(c[name], signed=False) for name in ("err_pre_peak", "err_curve")]
+            if i == reference:
+                errors = ["ref."] * len(errors)
+            cells = [f"{c['steps']}", f"{c['wall_s']:.0f}", f"{c['cpu_s']:.0f}",
+                     f"{c['iterations']:.1f}", f"{c['non_converged']}",
+                     percent(c["mismatch"], signed=False), f"{c['young']:.3g}",
+                     f"{c['peak_stress']:.4g}", f"{c['peak_strain']:.4g}", *errors]
+            lines.append(f"| `{key}` | {value:g} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+# The panels of docs/accuracy.png: the error measure each plots, and its title.
+PANELS = (("err_curve", "stress–strain curve up to 1.2 ε_peak (relative L2)"),
+          ("err_pre_peak", "stress–strain curve up to ε_peak (relative L2)"),
+          ("err_young", "E_M (|relative error|)"),
+          ("err_peak_stress", "peak stress (|relative error|)"))
+SHORT = {"time.dt": "dt", "solver.tol": "tol", "loading.velocity": "V"}
+
+
+def error_figure(rows: dict[str, list[tuple[float, dict | None]]], path: Path) -> None:
+    """Log–log error against the load stage's run time, a panel per measure, a series per
+    ladder, each marker labelled with its setting; the reference's time is a dotted line."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 2, figsize=(11, 8.5), sharex=True)
+    for ax, (measure, title) in zip(axes.flat, PANELS):
+        for (key, rungs), colour in zip(rows.items(), ("C0", "C1", "C2")):
+            done = [(value, c) for value, c in rungs if c]
+            points = [(value, c["cpu_s"], abs(c[measure])) for value, c in done[:-1]
+                      if c[measure]]
+            if points:
+                ax.plot([t for _, t, _ in points], [e for _, _, e in points], "o-",
+                        color=colour, label=SHORT[key])
+            for value, t, e in points:
+                ax.annotate(f"{value:g}", (t, e), textcoords="offset points", xytext=(4, 4),
+                            fontsize=7, color=colour)
+            if done:
+                ax.axvline(done[-1][1]["cpu_s"], color=colour, ls=":", lw=1)
+        ax.set(xscale="log", yscale="log", title=title)
+        ax.grid(True, which="both", alpha=0.3)
+    for ax in axes[1]:
+        ax.set_xlabel("run time of the load stage (CPU s; dotted: the reference's)")
+    axes[0, 0].legend(title="ladder")
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def curves_figure(results: dict[str, dict], path: Path) -> None:
+    """The stress–strain curves of each ladder, one panel per ladder."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(LADDERS), figsize=(15, 4.5), sharey=True)
+    for ax, (key, values) in zip(axes, LADDERS.items()):
+        for value in values:
+            run = results.get(run_name(ladder_settings(key, value)))
+            if run:
+                ax.plot(run["strain"], run["stress"], lw=1, label=f"{SHORT[key]} = {value:g}")
+        ax.set(xlabel="strain", title=key)
+        ax.legend(fontsize=8)
+    axes[0].set_ylabel("axial stress / E")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def report() -> None:
+    """The table, the curves and the figure from the finished runs."""
+    results = read_results()
+    if not results:
+        sys.exit(f"no finished runs in {RESULTS}")
+    rows = ladder_rows(results)
+    text = table(rows)
+    (OUT / "table.md").write_text(text)
+    print(text)
+    curves_figure(results, OUT / "curves.png")
+    error_figure(rows, FIGURE)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--budget", type=float, default=55.0,
+                        help="minutes of wall time for the runs (default 55)")
+    parser.add_argument("--report-only", action="store_true",
+                        help="make the table and figures from the finished runs only")
+    args = parser.parse_args()
+    OUT.mkdir(parents=True, exist_ok=True)
+    if not args.report_only:
+        run_ladders(60.0 * args.budget)
+    report()
+
+
+if __name__ == "__main__":
+    main()
