@@ -4,10 +4,9 @@ One sample, the demo's (configs/demo.yaml), is packed once and bonded once, and 
 bench/out/accuracy/. Each of three ladders varies one setting, the others keeping the demo's
 values (time.dt = 0.1, solver.tol = 1e-4, loading.velocity = 1e-4); every run is the load stage
 on a copy of the sample whose stored config (pack.h5 and bonds.h5) carries the setting. So that
-the runs compare, they all share a strain window and a record spacing in strain (COMMON below):
-they record every RECORD_STRAIN of strain, stop at MAX_STRAIN (about twice the peak strain) or
-when the sample has lost all but STOP_DROP of its peak stress, and write no snapshot or
-checkpoint on the way.
+the runs compare, they all record every RECORD_STRAIN of strain, stop at MAX_STRAIN (past the
+peak and the load drops after it) unless the sample has lost all but STOP_DROP of its peak
+stress, and write no snapshot or checkpoint on the way.
 
 A run is compared with its ladder's reference, the finest setting that has finished: E_M (the
 report's fit), peak stress and peak strain, each as a relative error; and the stress–strain curve,
@@ -37,10 +36,12 @@ from pathlib import Path
 import numpy as np
 
 from granfrac.config import Config, config_from_yaml_text, load_config
+from granfrac.errors import GranfracError
 from granfrac.io.bonds import read_bonds, write_bonds
 from granfrac.io.load import read_load
 from granfrac.io.pack import read_pack, write_pack
 from granfrac.progress import make_reporter, null_progress
+from granfrac.report.fit import HIGH_SHARE, MIN_POINTS, fit_window
 from granfrac.report.summary import axial_stress, summarize
 from granfrac.stages import bond, load, pack
 from granfrac.stages.sample import box_size
@@ -60,7 +61,7 @@ LADDERS = {
     "loading.velocity": (1e-3, 3e-4, 1e-4, 3e-5, 1e-5),
 }
 RECORD_STRAIN = 5e-6
-MAX_STRAIN = 2.5e-3
+MAX_STRAIN = 4e-3
 STOP_DROP = 0.05
 NEVER = 10**9  # steps between snapshots and checkpoints: none on the way
 PEAK_WINDOW = 1.2  # the whole-curve error runs up to this multiple of the reference peak strain
@@ -119,7 +120,8 @@ def sample_height(sample: Path) -> float:
 
 
 def load_run(sample: Path, settings: dict[str, float]) -> dict:
-    """Run the load stage on a copy of the sample with ``settings``; return its JSON line.
+    """Run the load stage on a copy of the sample with ``settings``; return its JSON line
+    (with ``failed``, the message, if the stage stopped on an error).
 
     The copy's pack.h5 and bonds.h5 hold the sample's arrays unchanged and the run's config,
     which the load stage reads from bonds.h5.
@@ -135,8 +137,11 @@ def load_run(sample: Path, settings: dict[str, float]) -> dict:
                 bonded.seed, run_dir / "pack.h5", bonded.attrs)
     load_average = os.getloadavg()[0]
     cpu = time.process_time()
-    with make_reporter(sys.stderr, interval=30.0) as progress:
-        load.run(run_dir, progress)
+    try:
+        with make_reporter(sys.stderr, interval=30.0) as progress:
+            load.run(run_dir, progress)
+    except GranfracError as err:
+        return dict(settings=settings, failed=str(err))
     cpu = time.process_time() - cpu
     stored = read_load(run_dir / "load.h5")
     summary = summarize(read_pack(run_dir / "pack.h5"), read_bonds(run_dir / "bonds.h5"), stored)
@@ -159,6 +164,7 @@ def read_results() -> dict[str, dict]:
 def estimated_time(settings: dict[str, float], done: dict[str, dict], height: float) -> float:
     """Wall seconds a run should take: its steps × the wall time per step of the finished run
     nearest to it in the ladder it belongs to (the demo's run for the first of a ladder)."""
+    done = {name: r for name, r in done.items() if "failed" not in r}
     if not done:
         return 0.0
     varied = [key for key, value in settings.items() if value != demo_settings()[key]]
@@ -200,6 +206,19 @@ def curve_error(run: dict, reference: dict, upto: float) -> float:
     return float(np.linalg.norm(mine - stress[keep]) / np.linalg.norm(stress[keep]))
 
 
+def first_branch_modulus(strain: list, stress: list) -> float | None:
+    """E_M by the report's rule (report.fit) on the first loading branch only: its window cut at
+    the first record whose stress exceeds HIGH_SHARE × the peak, so that records of a later
+    dip below that level, before the peak, stay out of the fit."""
+    strain, stress = np.asarray(strain), np.asarray(stress)
+    mask = fit_window(stress)
+    first_above = int(np.argmax(stress > HIGH_SHARE * stress.max()))
+    mask[first_above:] = False
+    if mask.sum() < MIN_POINTS:
+        return None
+    return float(np.polyfit(strain[mask], stress[mask], 1)[0])
+
+
 def relative(value: float | None, reference: float | None) -> float | None:
     if value is None or reference is None:
         return None
@@ -209,13 +228,17 @@ def relative(value: float | None, reference: float | None) -> float | None:
 def compare(run: dict, reference: dict) -> dict:
     """A run's measures and their errors against the reference."""
     s, ref = run["summary"], reference["summary"]
+    branch = first_branch_modulus(run["strain"], run["stress"])
+    branch_ref = first_branch_modulus(reference["strain"], reference["stress"])
     peak = ref["peak_strain"]
     return dict(
         steps=s["steps"], wall_s=s["wall_time_s"], cpu_s=run["cpu_time_s"],
         iterations=s["solver"]["mean_iterations"],
         non_converged=s["solver"]["non_converged_steps"],
         mismatch=s["quasi_static_mismatch"], young=s["young_modulus"],
+        young_r2=s["young_modulus_fit"]["r2"], young_branch=branch,
         peak_stress=s["peak_stress"], peak_strain=s["peak_strain"],
+        err_young_branch=relative(branch, branch_ref),
         err_young=relative(s["young_modulus"], ref["young_modulus"]),
         err_peak_stress=relative(s["peak_stress"], ref["peak_stress"]),
         err_peak_strain=relative(s["peak_strain"], ref["peak_strain"]),
@@ -224,19 +247,20 @@ def compare(run: dict, reference: dict) -> dict:
 
 
 def ladder_rows(results: dict[str, dict]) -> dict[str, list[tuple[float, dict | None]]]:
-    """For each ladder, its rungs in order: (value, comparison with the reference or None if
-    the rung has not run). The reference is the finest rung that has run."""
+    """For each ladder, its rungs in order: (value, comparison with the reference), the
+    comparison None if the rung has not run and the run's line if it failed. The reference is
+    the finest rung that has finished."""
     rows = {}
     for key, values in LADDERS.items():
         runs = [(value, results.get(run_name(ladder_settings(key, value)))) for value in values]
-        finished = [run for _, run in runs if run is not None]
-        rows[key] = [(value, compare(run, finished[-1]) if run else None)
+        finished = [run for _, run in runs if run and "failed" not in run]
+        rows[key] = [(value, run if not run or "failed" in run else compare(run, finished[-1]))
                      for value, run in runs]
     return rows
 
 
-COLUMNS = ("steps", "wall (s)", "CPU (s)", "iter./step", "non-conv.", "mismatch", "E_M",
-           "σ_peak", "ε_peak", "Δ E_M", "Δ σ_peak", "Δ ε_peak", "curve ≤ ε_p", "curve ≤ 1.2 ε_p")
+def number(x: float | None, digits: int = 3) -> str:
+    return "–" if x is None else f"{x:.{digits}g}"
 
 
 def percent(x: float | None, signed: bool = True) -> str:
@@ -245,33 +269,49 @@ def percent(x: float | None, signed: bool = True) -> str:
     return f"{100 * x:+.2g}%" if signed else f"{100 * x:.2g}%"
 
 
-def table(rows: dict[str, list[tuple[float, dict | None]]]) -> str:
-    """The Markdown table of every rung: measures, then errors against the reference."""
-    lines = ["| ladder | value | " + " | ".join(COLUMNS) + " |",
-             "|" + "---|" * (len(COLUMNS) + 2)]
+# The two tables: the cost of each rung, then its measures and their errors.
+COST_COLUMNS = ("steps", "wall (s)", "CPU (s)", "iterations / step", "non-converged steps",
+                "quasi-static mismatch")
+ERROR_COLUMNS = ("E_M (report, R²)", "E_M (1st branch)", "σ_peak", "ε_peak", "Δ E_M (1st branch)",
+                 "Δ E_M (report)", "Δ σ_peak", "Δ ε_peak", "curve ≤ ε_peak", "curve ≤ 1.2 ε_peak")
+
+
+def cost_cells(c: dict) -> list[str]:
+    return [f"{c['steps']}", f"{c['wall_s']:.0f}", f"{c['cpu_s']:.0f}", f"{c['iterations']:.1f}",
+            f"{c['non_converged']}", percent(c["mismatch"], signed=False)]
+
+
+def error_cells(c: dict, is_reference: bool) -> list[str]:
+    values = [f"{number(c['young'])} ({number(c['young_r2'], 2)})", number(c["young_branch"]),
+              number(c["peak_stress"], 4), number(c["peak_strain"], 3)]
+    if is_reference:
+        return values + ["ref."] * 6
+    return values + [percent(c[name]) for name in ("err_young_branch", "err_young",
+                                                   "err_peak_stress", "err_peak_strain")] \
+        + [percent(c[name], signed=False) for name in ("err_pre_peak", "err_curve")]
+
+
+def table(rows: dict[str, list[tuple[float, dict | None]]], columns: tuple[str, ...],
+          cells) -> str:
+    """A Markdown table of every rung, ``cells(comparison, is_reference)`` giving its cells."""
+    lines = ["| ladder | value | " + " | ".join(columns) + " |",
+             "|---|---|" + "---:|" * len(columns)]
     for key, rungs in rows.items():
-        reference = max((i for i, (_, c) in enumerate(rungs) if c), default=None)
+        reference = max((i for i, (_, c) in enumerate(rungs) if c and "failed" not in c),
+                        default=None)
         for i, (value, c) in enumerate(rungs):
-            if c is None:
-                lines.append(f"| `{key}` | {value:g} | not run |" + " |" * (len(COLUMNS) - 1))
-                continue
-            errors = [percent(c[name]) for name in
-                      ("err_young", "err_peak_stress", "err_peak_strain")]
-            errors += [percent(c[name], signed=False) for name in ("err_pre_peak", "err_curve")]
-            if i == reference:
-                errors = ["ref."] * len(errors)
-            cells = [f"{c['steps']}", f"{c['wall_s']:.0f}", f"{c['cpu_s']:.0f}",
-                     f"{c['iterations']:.1f}", f"{c['non_converged']}",
-                     percent(c["mismatch"], signed=False), f"{c['young']:.3g}",
-                     f"{c['peak_stress']:.4g}", f"{c['peak_strain']:.4g}", *errors]
-            lines.append(f"| `{key}` | {value:g} | " + " | ".join(cells) + " |")
+            if c is None or "failed" in c:
+                row = [f"failed: {c['failed']}" if c else "not run"] + [""] * (len(columns) - 1)
+            else:
+                row = cells(c, i == reference)
+            lines.append(f"| `{key}` | {value:g} | " + " | ".join(row) + " |")
     return "\n".join(lines) + "\n"
 
 
 # The panels of docs/accuracy.png: the error measure each plots, and its title.
 PANELS = (("err_curve", "stress–strain curve up to 1.2 ε_peak (relative L2)"),
           ("err_pre_peak", "stress–strain curve up to ε_peak (relative L2)"),
-          ("err_young", "E_M (|relative error|)"),
+          ("err_young_branch", "E_M of the first branch (|relative error|)"),
           ("err_peak_stress", "peak stress (|relative error|)"))
 SHORT = {"time.dt": "dt", "solver.tol": "tol", "loading.velocity": "V"}
 
@@ -286,7 +326,7 @@ def error_figure(rows: dict[str, list[tuple[float, dict | None]]], path: Path) -
     fig, axes = plt.subplots(2, 2, figsize=(11, 8.5), sharex=True)
     for ax, (measure, title) in zip(axes.flat, PANELS):
         for (key, rungs), colour in zip(rows.items(), ("C0", "C1", "C2")):
-            done = [(value, c) for value, c in rungs if c]
+            done = [(value, c) for value, c in rungs if c and "failed" not in c]
             points = [(value, c["cpu_s"], abs(c[measure])) for value, c in done[:-1]
                       if c[measure]]
             if points:
@@ -317,7 +357,7 @@ def curves_figure(results: dict[str, dict], path: Path) -> None:
     for ax, (key, values) in zip(axes, LADDERS.items()):
         for value in values:
             run = results.get(run_name(ladder_settings(key, value)))
-            if run:
+            if run and "failed" not in run:
                 ax.plot(run["strain"], run["stress"], lw=1, label=f"{SHORT[key]} = {value:g}")
         ax.set(xlabel="strain", title=key)
         ax.legend(fontsize=8)
@@ -333,7 +373,8 @@ def report() -> None:
     if not results:
         sys.exit(f"no finished runs in {RESULTS}")
     rows = ladder_rows(results)
-    text = table(rows)
+    text = (table(rows, COST_COLUMNS, lambda c, _: cost_cells(c)) + "\n"
+            + table(rows, ERROR_COLUMNS, error_cells))
     (OUT / "table.md").write_text(text)
     print(text)
     curves_figure(results, OUT / "curves.png")

@@ -51,13 +51,13 @@ DOC = ROOT / "docs" / "stability.md"
 COMMAND = ".venv/bin/python bench/stability.py"
 
 # The shared sample: the paper's grains and paste, φ = 0.8 (150 pentagons jam short of 0.84,
-# see the case "phi_0.84"), the paper's loading speed, stopped at 2 % strain at the latest.
+# see the case "phi_0.84"), the paper's loading speed, stopped at 1 % strain at the latest.
 BASE = {
     "name": "stability",
     "seed": 2016,
     "particles": {"n": 150},
     "compaction": {"target_solid_fraction": 0.8},
-    "loading": {"velocity": 2.0e-5, "max_strain": 0.02, "record_every": 50},
+    "loading": {"velocity": 2.0e-5, "max_strain": 0.01, "record_every": 50},
 }
 
 # Config groups that the bond and load stages read: a case changing only these reuses the

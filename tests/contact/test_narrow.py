@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
-from scipy.spatial import ConvexHull
+from scipy.spatial import ConvexHull, QhullError
 from shapely.geometry import Point, Polygon
 
 from granfrac.contact.narrow import (
@@ -19,8 +19,8 @@ PROPERTY = settings(max_examples=200, deadline=None)
 
 def manifold(kernel, *args):
     """Run a kernel on fresh buffers; returns (gap, normal, point, feature) cut to the count."""
-    gap, normal, point, feature = np.full(2, np.nan), np.full(2, np.nan), np.full((2, 2), np.nan), \
-        np.full(2, -1, dtype=np.int64)
+    gap, normal, point = np.full(2, np.nan), np.full(2, np.nan), np.full((2, 2), np.nan)
+    feature = np.full(2, -1, dtype=np.int64)
     count = kernel(*args, gap, normal, point, feature)
     return gap[:count], normal, point[:count], feature[:count]
 
@@ -30,7 +30,7 @@ def hull(xy) -> np.ndarray | None:
     xy = np.asarray(xy, dtype=float)
     try:
         h = ConvexHull(xy)
-    except Exception:
+    except QhullError:
         return None
     return xy[h.vertices] if h.volume > 0.05 else None
 
@@ -267,8 +267,10 @@ def test_favoured_face_that_misses_the_incident_edge_gives_way():
     # A's best face is within FLIP_REL of B's best, so A is favoured, but B's deepest vertex
     # lies past that face's side planes: B's face must give the manifold.
     a = regular_polygon(12, 1.129409732473002, 0.7779429573290192)
-    b = np.array([[2.4973750900786977, 0.9488361661033232], [0.5686934735156368, 0.5188273328640612],
-                  [0.7992358279098528, 0.08895538926237542], [1.4148063911101199, -0.9530968807104958],
+    b = np.array([[2.4973750900786977, 0.9488361661033232],
+                  [0.5686934735156368, 0.5188273328640612],
+                  [0.7992358279098528, 0.08895538926237542],
+                  [1.4148063911101199, -0.9530968807104958],
                   [2.7719931437750964, 0.24538210701778862]])
     sa, sb = face_separations(a, b).max(), face_separations(b, a).max()
     assert sa < sb < sa * (1 - FLIP_REL)
@@ -299,7 +301,8 @@ def test_symmetric_corner_overlap_keeps_its_reference_face():
     results = set()
     for theta in np.linspace(0, 2 * np.pi, 9):
         nudge = 1e-12 * np.array([np.cos(theta), np.sin(theta)])
-        gap, normal, _, feature = manifold(collide_polygons, diamond, diamond + (0.25, 0.0) + nudge, 0.1)
+        b = diamond + (0.25, 0.0) + nudge
+        gap, normal, _, feature = manifold(collide_polygons, diamond, b, 0.1)
         results.add((tuple(np.round(normal, 6)), tuple(sorted(feature.tolist()))))
     assert len(results) == 1
 
@@ -322,8 +325,9 @@ def test_world_vertices_match_bodies():
 def test_polygon_disc_against_shapely(shape, radius, x, y, alert):
     center = np.array([x, y])
     polygon = Polygon(shape)
-    inside = polygon.contains(Point(center))
-    signed = -polygon.exterior.distance(Point(center)) if inside else polygon.distance(Point(center))
+    signed = polygon.distance(Point(center))
+    if polygon.contains(Point(center)):
+        signed = -polygon.exterior.distance(Point(center))
     expected = signed - radius
     assume(abs(expected - alert) > 1e-9 and abs(signed) > 1e-9)
     gap, normal, point, feature = manifold(collide_polygon_disc, shape, center, radius, alert)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from scipy.spatial import ConvexHull
+from scipy.spatial import ConvexHull, QhullError
 from shapely.geometry import Polygon
 
 from granfrac.geometry.polygon import (
@@ -22,7 +22,7 @@ def hull(xy) -> np.ndarray | None:
     xy = np.asarray(xy, dtype=float)
     try:
         h = ConvexHull(xy)
-    except Exception:
+    except QhullError:
         return None
     return xy[h.vertices] if h.volume > 1e-3 else None
 
@@ -47,7 +47,8 @@ def test_properties_are_invariant_under_rigid_motion(vertices, dx, dy, turn):
     area2, centroid2, inertia2 = polygon_properties(moved)
     assert area2 == pytest.approx(area, rel=1e-12)
     assert inertia2 == pytest.approx(inertia, rel=1e-10)
-    expected = np.array([c * centroid[0] - s * centroid[1] + dx, s * centroid[0] + c * centroid[1] + dy])
+    expected = np.array([c * centroid[0] - s * centroid[1] + dx,
+                         s * centroid[0] + c * centroid[1] + dy])
     np.testing.assert_allclose(centroid2, expected, atol=1e-12 * (1 + np.abs(moved).max()))
 
 
@@ -60,7 +61,8 @@ def test_regular_polygon_closed_forms(n):
     np.testing.assert_allclose(centroid, 0.0, atol=1e-15)
     # Polar moment of a regular n-gon of circumradius R: m R² (1 + 2 cos²(π/n)) / 6.
     mass = density * area
-    assert inertia == pytest.approx(mass * radius**2 * (1 + 2 * np.cos(np.pi / n) ** 2) / 6, rel=1e-13)
+    expected = mass * radius**2 * (1 + 2 * np.cos(np.pi / n) ** 2) / 6
+    assert inertia == pytest.approx(expected, rel=1e-13)
     np.testing.assert_allclose(np.hypot(*vertices.T), radius, rtol=1e-15)
     np.testing.assert_allclose(vertices[0], radius * np.array([np.cos(0.3), np.sin(0.3)]))
     assert Polygon(vertices).exterior.is_ccw

@@ -55,7 +55,8 @@ def _drop_degenerate_vertices(ring: np.ndarray, tol: float) -> np.ndarray | None
 
 
 def _height(prev: np.ndarray, here: np.ndarray, nxt: np.ndarray) -> float:
-    """Distance from ``here`` to the line through ``prev`` and ``nxt`` (to ``prev`` if they meet)."""
+    """Distance from ``here`` to the line through ``prev`` and ``nxt`` (to ``prev`` if they
+    coincide)."""
     chord, offset = nxt - prev, here - prev
     length = np.hypot(*chord)
     if length == 0.0:

@@ -17,7 +17,8 @@ from granfrac.state import DISC, POLYGON, Bodies
 MAX_VERTICES = 64
 
 
-def polygon_properties(vertices: np.ndarray, density: float = 1.0) -> tuple[float, np.ndarray, float]:
+def polygon_properties(vertices: np.ndarray,
+                       density: float = 1.0) -> tuple[float, np.ndarray, float]:
     """Area, centroid and moment of inertia about the centroid of a counter-clockwise polygon.
 
     A = ½ Σ c_k,   C = Σ (p_k + p_{k+1}) c_k / (6A),
@@ -33,7 +34,8 @@ def polygon_properties(vertices: np.ndarray, density: float = 1.0) -> tuple[floa
     c = x * yn - xn * y
     area = 0.5 * c.sum()
     if not area > 0.0:
-        raise ValueError(f"polygon area must be positive (counter-clockwise vertices), got {area:g}")
+        raise ValueError(
+            f"polygon area must be positive (counter-clockwise vertices), got {area:g}")
     cx = ((x + xn) * c).sum() / (6.0 * area)
     cy = ((y + yn) * c).sum() / (6.0 * area)
     polar = (c * (x * x + x * xn + xn * xn + y * y + y * yn + yn * yn)).sum() / 12.0

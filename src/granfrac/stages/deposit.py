@@ -4,8 +4,8 @@ The geometric deposit lays the discs, in random order of size, in rows across a 
 the compaction that follows, with gaps that give ``deposit.initial_solid_fraction``: the fall
 under gravity is then short, impacts are slow and the heap settles in few steps. The NSCD
 engine then lets them fall (gravity ``deposit.gravity``, inelastic, with the contact friction)
-until they are at rest, or until the heap is as dense as the compaction target (a loose target
-needs no more), or for ``deposit.max_steps``.
+until they are at rest or the heap no longer densifies, or until the heap is as dense as the
+compaction target (a loose target needs no more), or for ``deposit.max_steps``.
 """
 
 from __future__ import annotations
@@ -24,12 +24,21 @@ from granfrac.state import WALL_TOP, Bodies, Walls, box_walls
 # The heap is taken to be at rest when its kinetic energy per grain falls below this fraction
 # of m g d (the energy of a grain lifted by one diameter).
 REST_ENERGY = 1e-6
+# ... or when its solid fraction has grown by less than SETTLE_GAIN (relative) over the last
+# SETTLE_WINDOW steps (a loosely solved heap keeps some jitter and never quite rests).
+SETTLE_WINDOW = 200
+SETTLE_GAIN = 1e-3
 # Expected solid fraction of a settled disc heap, used to size the box so that compaction
 # shrinks it about equally in both directions.
 SETTLED_DISC_FRACTION = 0.8
 # Share of an existing overlap removed per step while packing (see nscd.contacts): the paper's
 # packings are overlap-free, while the θ-method keeps impact overlaps of h (1 - θ) |u_n|.
 PACK_OVERLAP_RELAXATION = 0.1
+# The deposit only has to give a random dense heap, not accurate contact forces: its contacts
+# are solved to this tolerance at most, in this many sweeps at most (a falling heap of 5000
+# discs otherwise takes the full solver.max_iter every step).
+DEPOSIT_TOL = 1e-2
+DEPOSIT_MAX_ITER = 50
 
 
 def deposit_width(radius: np.ndarray, config: Config) -> float:
@@ -91,21 +100,27 @@ def deposit_discs(radius: np.ndarray, config: Config,
     discs = bodies_from_discs(radius, centres, config.particles.density)
     walls = box_walls(0.0, width, 0.0, height + 1.0)
     g = config.deposit.gravity
-    engine = Engine(discs, walls, step_parameters(config, gravity=(0.0, -g),
-                                                 overlap_relaxation=PACK_OVERLAP_RELAXATION))
+    params = step_parameters(config, gravity=(0.0, -g), overlap_relaxation=PACK_OVERLAP_RELAXATION,
+                             tol=max(config.solver.tol, DEPOSIT_TOL),
+                             max_iter=min(config.solver.max_iter, DEPOSIT_MAX_ITER))
+    engine = Engine(discs, walls, params)
     grain_area = inscribed_area(radius, config.particles).sum()
     target = config.compaction.target_solid_fraction
     rest = REST_ENERGY * g * radius.size * float(np.mean(discs.mass))
     max_steps = config.deposit.max_steps
+    settled_phi = 0.0
     for step in range(1, max_steps + 1):
         stats = engine.step()
         energy = check_step(engine, stats, config.guards, "deposit")
         top = float(np.max(engine.q[: engine.n_bodies, 1] + radius))
         phi = grain_area / (width * top)
-        if step % 200 == 0 or step == max_steps:
-            progress("deposit", step, max_steps, phi=phi, energy=energy)
         if phi >= target or (step > 10 and energy < rest):
             break
+        if step % SETTLE_WINDOW == 0:
+            progress("deposit", step, max_steps, phi=phi, energy=energy)
+            if phi - settled_phi < SETTLE_GAIN * phi:
+                break
+            settled_phi = phi
     bodies = engine.bodies()
     bodies.velocity[:] = 0.0
     bodies.omega[:] = 0.0

@@ -1,0 +1,207 @@
+"""Stiff and extreme cases on the tiny sample, each with the outcome that docs/stability.md
+documents for the 150-grain bench (bench/stability.py): runs and stays bounded, stops, or is
+refused. Cases that change only bond or load keys reuse the session's tiny packing with its
+stored config rewritten; the others pack 40 grains of their own. (Two grains and the refusal of
+collinear centres by the bond stage are in test_load_stage.)"""
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial import Delaunay
+
+from conftest import TINY, invoke, write_config
+from granfrac.config import Config, config_from_yaml_text
+from granfrac.geometry.polygon import bodies_from_shapes
+from granfrac.io.bonds import read_bonds
+from granfrac.io.load import LoadFile, read_load
+from granfrac.io.pack import read_pack, write_pack
+from granfrac.report.summary import axial_stress, quasi_static_mismatch
+from granfrac.state import box_walls
+
+# Far below the runaway guard (1 per grain): a quasi-static test of the tiny sample stays
+# around 1e-7.
+BOUNDED_KINETIC_ENERGY = 1e-4
+
+
+def with_config(source: Path, run_dir: Path, changes: dict) -> Path:
+    """``run_dir`` holding the pack.h5 of ``source`` with its stored config updated by
+    ``changes`` ({"cohesion": {"E": 1e4}}), validated, and no bonds.h5: the bond and load
+    stages then read the changed keys from the files."""
+    stored = read_pack(source / "pack.h5")
+    data = config_from_yaml_text(stored.config_yaml).model_dump()
+    for group, values in changes.items():
+        data[group].update(values)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    (run_dir / "bonds.h5").unlink(missing_ok=True)
+    write_pack(run_dir / "pack.h5", stored.bodies, stored.walls,
+               Config.model_validate(data).to_yaml(), stored.seed, stored.attrs)
+    return run_dir
+
+
+def assert_bounded(stored: LoadFile) -> None:
+    """Every series finite, the kinetic energy per grain far below the runaway guard."""
+    for name, values in stored.series.items():
+        assert np.isfinite(values).all(), name
+    per_grain = stored.series["kinetic_energy"].max() / stored.attrs["n_particles"]
+    assert per_grain < BOUNDED_KINETIC_ENERGY
+
+
+def load_case(packed_run: Path, run_dir: Path, changes: dict) -> LoadFile:
+    """The tiny sample loaded with ``changes``: exit code 0 and bounded; its load.h5."""
+    run = with_config(packed_run, run_dir, changes)
+    result = invoke("load", run)
+    assert result.exit_code == 0, result.output
+    stored = read_load(run / "load.h5")
+    assert_bounded(stored)
+    return stored
+
+
+def stress_at(reference: LoadFile, strain: np.ndarray) -> np.ndarray:
+    """The reference run's axial stress interpolated at ``strain``."""
+    return np.interp(strain, reference.series["strain"], axial_stress(reference.series))
+
+
+def short(max_strain: float) -> dict:
+    return {"loading": {"max_strain": max_strain}}
+
+
+def test_stiff_implicit_bonds_stay_bounded_and_break_at_once(packed_run, tmp_path):
+    """10⁴ times stiffer, same σr: h ω_max ≈ 90, far past any explicit limit; the bonds break
+    at a strain 10⁴ times smaller, so within the first steps."""
+    stored = load_case(packed_run, tmp_path / "run", {"cohesion": {"E": 1.0e4}, **short(2e-4)})
+    assert stored.series["broken_fraction"][-1] > 0.5
+
+
+def test_stiff_bonds_of_the_same_strength_ratio_give_the_same_curve(packed_run, loaded_run,
+                                                                     tmp_path):
+    """E and σr both 10⁴ times larger: the same stress–strain curve in units of E."""
+    stored = load_case(packed_run, tmp_path / "run",
+                       {"cohesion": {"E": 1.0e4, "sigma_r": 50.0}, **short(1e-3)})
+    strain = stored.series["strain"]
+    reference = stress_at(read_load(loaded_run / "load.h5"), strain)
+    np.testing.assert_allclose(axial_stress(stored.series) / 1.0e4, reference,
+                               atol=0.02 * reference.max())
+
+
+def test_explicit_bonds_are_refused_above_the_time_step_they_name_and_run_below(packed_run,
+                                                                                tmp_path):
+    stiff = {"cohesion": {"E": 1.0e4, "integration": "explicit"}}
+    run = with_config(packed_run, tmp_path / "run", stiff)
+    result = invoke("load", run)
+    assert result.exit_code == 2
+    assert not (run / "load.h5").exists()
+    h_max = float(re.search(r"time\.dt <= ([0-9.e+-]+)", result.output).group(1))
+    assert h_max < 0.1
+    load_case(packed_run, run, {**stiff, "time": {"dt": 0.9 * h_max}, **short(5e-6)})
+
+
+def test_a_time_step_ten_times_larger_keeps_the_elastic_curve(packed_run, loaded_run,
+                                                              tmp_path):
+    stored = load_case(packed_run, tmp_path / "run", {"time": {"dt": 1.0}, **short(2e-3)})
+    strain = stored.series["strain"]
+    reference = stress_at(read_load(loaded_run / "load.h5"), strain)
+    np.testing.assert_allclose(axial_stress(stored.series), reference,
+                               atol=0.05 * reference.max())
+
+
+def test_unbreakable_bonds_stop_at_the_maximum_strain(packed_run, tmp_path):
+    stored = load_case(packed_run, tmp_path / "run",
+                       {"cohesion": {"sigma_r": 1.0e3}, **short(1e-3)})
+    assert stored.attrs["stop_reason"] == "max_strain"
+    assert stored.series["strain"][-1] >= 1e-3
+    assert stored.series["n_broken"][-1] == 0
+
+
+def test_instant_breakage_stops_on_the_stress_drop(packed_run, tmp_path):
+    stored = load_case(packed_run, tmp_path / "run", {"cohesion": {"sigma_r": 1.0e-7}})
+    assert stored.attrs["stop_reason"] == "stress_drop"
+    assert stored.series["broken_fraction"][-1] > 0.5
+    assert stored.series["strain"][-1] < 1e-3
+
+
+def test_sparse_network_runs_softer(packed_run, loaded_run, tmp_path):
+    stored = load_case(packed_run, tmp_path / "run", {"cohesion": {"z_target": 3.0},
+                                                      **short(1e-3)})
+    coordination = read_bonds(tmp_path / "run" / "bonds.h5").attrs["coordination"]
+    assert coordination == pytest.approx(3.0, abs=0.02)
+    strain = stored.series["strain"]
+    stiff = stress_at(read_load(loaded_run / "load.h5"), strain)
+    assert axial_stress(stored.series)[-1] < 0.8 * stiff[-1]
+
+
+@pytest.mark.parametrize("mu", [0.0, 1.0])
+def test_frictionless_and_high_friction_grains_run(packed_run, tmp_path, mu):
+    stored = load_case(packed_run, tmp_path / "run", {"contact": {"mu_pp": mu},
+                                                      **short(1e-3)})
+    assert stored.attrs["non_converged_steps"] == 0
+
+
+def test_loading_a_thousand_times_faster_is_dynamic(packed_run, loaded_run, tmp_path):
+    """The paper's speed × 1000: the run stays bounded but the walls disagree, which the
+    quasi-static mismatch shows (the reference keeps it to a few per cent)."""
+    stored = load_case(packed_run, tmp_path / "run", {"loading": {"velocity": 2.0e-2}})
+    assert quasi_static_mismatch(stored.series) > 0.2
+    assert quasi_static_mismatch(read_load(loaded_run / "load.h5").series) < 0.1
+
+
+@pytest.mark.parametrize("changes", [
+    {"compaction": {"target_solid_fraction": 0.6}},
+    {"particles": {"n": 40, "size_ratio": 0.9}},
+    {"smoothing": {"depth": 0.6, "min_area_fraction": 0.05}},
+], ids=["loose", "size_ratio_0.9", "slivers"])
+def test_extreme_packings_pack_and_load(tmp_path, changes):
+    data = {"particles": {"n": 40}, "compaction": {"target_solid_fraction": 0.7},
+            "loading": {**TINY["loading"], "max_strain": 1e-3}}
+    for group, values in changes.items():
+        data[group] = {**data.get(group, {}), **values}
+    config = write_config(tmp_path / "case.yaml", data)
+    run = tmp_path / "run"
+    assert invoke("pack", config, "--out", run).exit_code == 0
+    result = invoke("load", run)
+    assert result.exit_code == 0, result.output
+    assert_bounded(read_load(run / "load.h5"))
+
+
+def few_grains(packed_run: Path, run_dir: Path, keep, centers=None, fit_walls=False) -> Path:
+    """``run_dir`` with a pack.h5 of the grains ``keep`` of the tiny packing, moved to
+    ``centers`` if given, inside the packing's walls or, with ``fit_walls``, a box whose
+    walls touch them."""
+    stored = read_pack(packed_run / "pack.h5")
+    b = stored.bodies
+    density = float(b.mass[0] / (np.pi * b.radius_eq[0] ** 2))
+    bodies = bodies_from_shapes([b.polygon(i) for i in keep],
+                                b.center[keep] if centers is None else centers,
+                                b.angle[keep], density)
+    walls = stored.walls
+    if fit_walls:
+        corners = np.vstack([bodies.world_polygon(i) for i in range(bodies.n)])
+        (x0, y0), (x1, y1) = corners.min(axis=0), corners.max(axis=0)
+        walls = box_walls(x0, x1, y0, y1)
+    run_dir.mkdir()
+    write_pack(run_dir / "pack.h5", bodies, walls, stored.config_yaml, stored.seed,
+               dict(stored.attrs, n_particles=bodies.n))
+    return run_dir
+
+
+def test_three_grains_bond_into_one_triangle_and_load(packed_run, tmp_path):
+    centre = read_pack(packed_run / "pack.h5").bodies.center
+    tri = Delaunay(centre)
+    keep = tri.simplices[int(tri.find_simplex(centre.mean(axis=0)))]
+    run = few_grains(packed_run, tmp_path / "three", keep, fit_walls=True)
+    result = invoke("load", run)
+    assert result.exit_code == 0, result.output
+    assert read_bonds(run / "bonds.h5").attrs["n_pairs"] == 3
+    stored = read_load(run / "load.h5")
+    assert_bounded(stored)
+    assert axial_stress(stored.series).max() > 0
+
+
+def test_load_refuses_collinear_centres_before_writing_anything(packed_run, tmp_path):
+    centers = np.column_stack([np.arange(4.0), np.zeros(4)])
+    run = few_grains(packed_run, tmp_path / "line", [0, 1, 2, 3], centers)
+    result = invoke("load", run)
+    assert result.exit_code == 2
+    assert "collinear" in result.output
+    assert not (run / "bonds.h5").exists() and not (run / "load.h5").exists()
