@@ -283,6 +283,26 @@ def test_favoured_face_that_misses_the_incident_edge_gives_way():
                                / np.hypot(*normals_b[best_b]), atol=1e-12)
 
 
+def test_nearly_collinear_faces_do_not_hide_a_contact():
+    # Vertex 3 lies 2e-11 off the line joining vertices 2 and 0, so faces 2 and 3 tie; B's
+    # vertex touches face 3, past face 2's side plane.
+    a = np.array([[0.7883886803350965, 0.6151774449047079],
+                  [-0.6151774449047079, 0.7883886803350965],
+                  [0.0, 0.0],
+                  [0.39419434022906596, 0.3075887223735151]])
+    b = np.array([[0.43438395435878807, 0.33894856398325834],
+                  [1.0159670275080046, 0.0],
+                  [1.8043557078431012, 0.6151774449047079]])
+    assert Polygon(a).distance(Polygon(b)) < 1e-15
+    for lift in (0.0, 0.01):
+        edge = a[0] - a[3]
+        up = lift * np.array([edge[1], -edge[0]]) / np.hypot(*edge)
+        gap, _, point, _ = manifold(collide_polygons, a, b + up, 0.25)
+        assert len(gap) >= 1 and gap.min() == pytest.approx(lift, abs=1e-9)
+        gap, _, point, _ = manifold(collide_polygon_disc, a, b[0] + 2 * up, lift, 0.25)
+        assert gap == pytest.approx([lift], abs=1e-9)
+
+
 def test_corners_touching_at_one_point():
     # Rounding must not push the touching corner outside both faces' side planes.
     tip = regular_polygon(3, 1.0, 0.0)  # a vertex at (1, 0)

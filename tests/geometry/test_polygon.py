@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 from scipy.spatial import ConvexHull, QhullError
 from shapely.geometry import Polygon
 
+from granfrac.errors import GeometryError
 from granfrac.geometry.polygon import (
     MAX_VERTICES, bodies_from_discs, bodies_from_polygons, bodies_from_shapes, bounding_radius,
     disc_properties, equivalent_radius, polygon_properties, regular_polygon)
@@ -86,7 +87,7 @@ def test_disc_properties():
 
 
 def test_clockwise_polygon_is_refused():
-    with pytest.raises(ValueError, match="counter-clockwise"):
+    with pytest.raises(GeometryError, match="counter-clockwise"):
         polygon_properties(regular_polygon(5, 1.0)[::-1])
 
 
@@ -126,5 +127,5 @@ def test_bodies_from_discs_and_mixed():
 
 
 def test_too_many_vertices_are_refused():
-    with pytest.raises(ValueError, match="allowed 3"):
+    with pytest.raises(GeometryError, match="allowed 3"):
         bodies_from_polygons([regular_polygon(MAX_VERTICES + 1, 1.0)], [[0, 0]])

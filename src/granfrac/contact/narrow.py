@@ -22,9 +22,9 @@ from numba import njit
 
 from granfrac.geometry.polygon import MAX_VERTICES
 
-# Ties between candidate faces are decided in favour of body A, of the lower face index, or of the
-# edge that follows the support vertex, unless the other wins by more than TIE_REL × an edge
-# length: rounding noise must not flip the choice between two equally good faces.
+# Ties between candidate reference faces are decided in favour of body A, of the earlier face, or
+# of the edge that follows the support vertex, unless the other wins by more than TIE_REL × an
+# edge length: rounding noise must not flip the choice between two equally good faces.
 TIE_REL = 1e-10
 # When overlapping, B's face becomes the reference only if its separation beats A's by more than
 # FLIP_REL × the penetration depth as well: a stable choice, at the cost of a gap at most this
@@ -51,9 +51,9 @@ def world_vertices(center, angle, vertex_offsets, vertices, out):
 
 @njit(cache=True, inline="always")
 def _max_face_separation(va, vb, stop):
-    """Separating-axis test over the faces of A: returns (s, f, h) with
-    s = max_f min_j n_f · (b_j − a_f), f the face reaching it (the first one, up to the tie
-    tolerance) and h the longest edge of A.
+    """Separating-axis test over the faces of A: returns (s, f, kept, h) with
+    s = max_f min_j n_f · (b_j − a_f), f the face reaching it, kept the face preferred among
+    those within the tie tolerance of s (the earliest), and h the longest edge of A.
 
     Face f joins a_f to a_{f+1}; its outward normal is n_f = (e_y, −e_x) / |e|. Stops early,
     with s > stop, as soon as one face separates the polygons by more than ``stop``.
@@ -61,6 +61,8 @@ def _max_face_separation(va, vb, stop):
     na = va.shape[0]
     best = -math.inf
     face = 0
+    kept_sep = -math.inf
+    kept = 0
     longest = 0.0
     for f in range(na):
         g = f + 1 if f + 1 < na else 0
@@ -74,12 +76,15 @@ def _max_face_separation(va, vb, stop):
         for j in range(vb.shape[0]):
             lowest = min(lowest, ey * (vb[j, 0] - va[f, 0]) - ex * (vb[j, 1] - va[f, 1]))
         sep = lowest / length
-        if sep > best + TIE_REL * length:
+        if sep > kept_sep + TIE_REL * length:
+            kept_sep = sep
+            kept = f
+        if sep > best:
             best = sep
             face = f
             if sep > stop:
                 break
-    return best, face, longest
+    return best, face, kept, longest
 
 
 @njit(cache=True, inline="always")
@@ -215,16 +220,17 @@ def collide_polygons(va, vb, alert, gap, normal, point, feature):
 
     Separating-axis test over the faces of both polygons: s = max face separation. As the
     distance d >= s, s > alert means no contact. When the polygons overlap (s <= 0) or the
-    closest features include a face (s = d), the face reaching s is the reference face, A's
-    unless B's is better by the tie tolerances (or A's clips nothing), and the manifold is the
-    incident edge clipped to it (its smallest gap is then s = d when separated). Otherwise the
-    closest features are two vertices a_i, b_j (b_j − a_i lies in both normal cones), and the
-    manifold is one point with gap = d = |b_j − a_i| and the normal along b_j − a_i.
+    closest features include a face (s = d), the face reaching s is the reference face (A's
+    unless B's is better by the tie tolerances, and the earliest of a polygon's tied faces; the
+    strictly best face if that one clips nothing), and the manifold is the incident edge clipped
+    to it (its smallest gap is then s = d when separated). Otherwise the closest features are
+    two vertices a_i, b_j (b_j − a_i lies in both normal cones), and the manifold is one point
+    with gap = d = |b_j − a_i| and the normal along b_j − a_i.
     """
-    sa, fa, ha = _max_face_separation(va, vb, alert)
+    sa, fa, fa_kept, ha = _max_face_separation(va, vb, alert)
     if sa > alert:
         return 0
-    sb, fb, hb = _max_face_separation(vb, va, alert)
+    sb, fb, fb_kept, hb = _max_face_separation(vb, va, alert)
     if sb > alert:
         return 0
     s = max(sa, sb)
@@ -247,11 +253,11 @@ def collide_polygons(va, vb, alert, gap, normal, point, feature):
     else:
         tol += FLIP_REL * -s
     ref_is_b = sb > sa + tol
-    count = _face_manifold(va, vb, fa, fb, ref_is_b, alert, gap, normal, point, feature)
+    count = _face_manifold(va, vb, fa_kept, fb_kept, ref_is_b, alert, gap, normal, point, feature)
     if count == 0:
-        # A face favoured over a slightly better one can miss the incident edge (the edge lies
-        # past the face's side planes): the other body's face decides then.
-        count = _face_manifold(va, vb, fa, fb, not ref_is_b, alert, gap, normal, point, feature)
+        # A face preferred to a slightly better one can miss the incident edge (the edge lies
+        # past the face's side planes): the strictly best face decides then.
+        count = _face_manifold(va, vb, fa, fb, sb > sa, alert, gap, normal, point, feature)
     return count
 
 
@@ -275,7 +281,7 @@ def collide_polygon_disc(va, cb, rb, alert, gap, normal, point, feature):
         if length == 0.0:
             continue
         sep = (ey * (cb[0] - va[f, 0]) - ex * (cb[1] - va[f, 1])) / length
-        if sep > s + TIE_REL * length:
+        if sep > s:
             s = sep
             face = f
     if s - rb > alert:

@@ -11,6 +11,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from granfrac.errors import GeometryError
 from granfrac.state import DISC, POLYGON, Bodies
 
 # Most vertices a polygon may have: the narrow phase packs two vertex indices in 12 bits.
@@ -25,7 +26,7 @@ def polygon_properties(vertices: np.ndarray,
     J_O = Σ c_k (x_k² + x_k x_{k+1} + x_{k+1}² + y_k² + y_k y_{k+1} + y_{k+1}²) / 12,
     I = density (J_O − A |C|²), the sums taken about the vertex mean O for accuracy.
 
-    Raises ``ValueError`` if the polygon is clockwise or degenerate (area <= 0).
+    Raises ``GeometryError`` if the polygon is clockwise or degenerate (area <= 0).
     """
     p = np.asarray(vertices, dtype=np.float64)
     origin = p.mean(axis=0)
@@ -34,7 +35,7 @@ def polygon_properties(vertices: np.ndarray,
     c = x * yn - xn * y
     area = 0.5 * c.sum()
     if not area > 0.0:
-        raise ValueError(
+        raise GeometryError(
             f"polygon area must be positive (counter-clockwise vertices), got {area:g}")
     cx = ((x + xn) * c).sum() / (6.0 * area)
     cy = ((y + yn) * c).sum() / (6.0 * area)
@@ -56,7 +57,7 @@ def regular_polygon(n_vertices: int, circumradius: float, angle: float = 0.0) ->
     Its area is n R² sin(2π/n) / 2.
     """
     if n_vertices < 3:
-        raise ValueError(f"a polygon needs at least 3 vertices, got {n_vertices}")
+        raise GeometryError(f"a polygon needs at least 3 vertices, got {n_vertices}")
     theta = angle + 2.0 * np.pi * np.arange(n_vertices) / n_vertices
     return circumradius * np.column_stack([np.cos(theta), np.sin(theta)])
 
@@ -110,7 +111,8 @@ def bodies_from_shapes(shapes: Sequence[np.ndarray | float], center: np.ndarray,
             continue
         vertices = np.asarray(shape, dtype=np.float64)
         if not 3 <= len(vertices) <= MAX_VERTICES:
-            raise ValueError(f"polygon {i} has {len(vertices)} vertices, allowed 3..{MAX_VERTICES}")
+            raise GeometryError(
+                f"polygon {i} has {len(vertices)} vertices, allowed 3..{MAX_VERTICES}")
         kind[i] = POLYGON
         area[i], centroid, inertia[i] = polygon_properties(vertices, density)
         body_frame = vertices - centroid

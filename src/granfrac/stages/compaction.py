@@ -27,6 +27,11 @@ from granfrac.stages.guards import check_step
 from granfrac.stages.sample import box_size
 from granfrac.state import WALL_BOTTOM, WALL_LEFT, WALL_RIGHT, WALL_TOP, Bodies, Walls
 
+# Compaction only has to bring the grains together; its contacts are solved to this tolerance
+# at most, in this many sweeps at most (near the target the full solver.tol takes hundreds of
+# sweeps a step for forces nobody reads); mixing and the final relaxation follow anyway.
+COMPACTION_TOL = 1e-3
+COMPACTION_MAX_ITER = 200
 # Steps of the final relaxation: each removes a share PACK_OVERLAP_RELAXATION of the overlaps.
 RELAX_STEPS = 200
 
@@ -88,8 +93,11 @@ def compact(bodies: Bodies, walls: Walls, config: Config, final_width: float,
     target = grain_area / (final_width * final_height)
     width, height = box_size(walls)
     vx, vy, duration = wall_speeds(width, height, final_width, final_height, c.wall_velocity)
-    engine = Engine(bodies, walls, step_parameters(config, mu_pp=c.mu, mu_pw=c.mu,
-                                                  overlap_relaxation=PACK_OVERLAP_RELAXATION))
+    params = step_parameters(config, mu_pp=c.mu, mu_pw=c.mu,
+                             overlap_relaxation=PACK_OVERLAP_RELAXATION,
+                             tol=max(config.solver.tol, COMPACTION_TOL),
+                             max_iter=min(config.solver.max_iter, COMPACTION_MAX_ITER))
+    engine = Engine(bodies, walls, params)
     if c.rotation == "locked":
         engine.lock_rotations()
     n_moves = int(np.ceil(duration / config.time.dt))
