@@ -54,7 +54,9 @@ RESULTS = OUT / "runs.jsonl"
 FIGURE = ROOT / "docs" / "accuracy.png"
 
 # Each ladder: the config key it varies and its settings, coarsest first; the last is the
-# reference. The demo's value is in every ladder, and run once for all three.
+# reference. A ladder's other keys keep their CENTRE values, the middle rung of each ladder, so
+# that the centre run is a rung of all three and runs once.
+CENTRE = {"time.dt": 0.1, "solver.tol": 1e-4, "loading.velocity": 1e-4}
 LADDERS = {
     "time.dt": (0.4, 0.2, 0.1, 0.05, 0.025),
     "solver.tol": (1e-2, 1e-3, 1e-4, 1e-5, 1e-6),
@@ -67,30 +69,24 @@ NEVER = 10**9  # steps between snapshots and checkpoints: none on the way
 PEAK_WINDOW = 1.2  # the whole-curve error runs up to this multiple of the reference peak strain
 
 
-def demo_settings() -> dict[str, float]:
-    """The demo's value of each ladder's key."""
-    config = load_config(DEMO)
-    return {key: getattr(getattr(config, key.split(".")[0]), key.split(".")[1])
-            for key in LADDERS}
-
-
 def run_name(settings: dict[str, float]) -> str:
     """A run's name: its three settings, e.g. ``dt=0.1_tol=0.0001_velocity=0.0001``."""
     return "_".join(f"{key.split('.')[1]}={value:g}" for key, value in settings.items())
 
 
 def ladder_settings(key: str, value: float) -> dict[str, float]:
-    """The settings of one rung: ``key = value``, the other keys at the demo's values."""
-    return {**demo_settings(), key: value}
+    """The settings of one rung: ``key = value``, the other keys at their CENTRE values."""
+    return {**CENTRE, key: value}
 
 
 def all_settings() -> list[dict[str, float]]:
-    """Every distinct run, in running order: the demo's settings (a rung of all three
-    ladders), then each ladder from coarse to fine, so that the costly fine ends come last."""
-    runs = [demo_settings()]
-    for key, values in LADDERS.items():
-        runs += [ladder_settings(key, value) for value in values
-                 if ladder_settings(key, value) not in runs]
+    """Every distinct run, in running order: rung by rung across the ladders, coarsest first,
+    so that the costly fine ends (the references) come last and a budget cuts them alike."""
+    runs = []
+    for rung in zip(*LADDERS.values()):
+        for key, value in zip(LADDERS, rung):
+            if ladder_settings(key, value) not in runs:
+                runs.append(ladder_settings(key, value))
     return runs
 
 
@@ -162,16 +158,23 @@ def read_results() -> dict[str, dict]:
 
 
 def estimated_time(settings: dict[str, float], done: dict[str, dict], height: float) -> float:
-    """Wall seconds a run should take: its steps × the wall time per step of the finished run
-    nearest to it in the ladder it belongs to (the demo's run for the first of a ladder)."""
-    done = {name: r for name, r in done.items() if "failed" not in r}
-    if not done:
+    """Wall seconds a run should take: its steps × an estimate of the wall time per step.
+
+    The time per step is that of the finished rung of the same ladder nearest to the run,
+    extrapolated log-linearly in the setting from the two nearest when there are two (a
+    tighter tolerance costs more sweeps per step, and the extrapolation says how many more).
+    """
+    key = next((k for k, v in settings.items() if v != CENTRE[k]), "time.dt")
+    rungs = sorted((abs(np.log(r["settings"][key] / settings[key])), r["settings"][key],
+                    r["summary"]["wall_time_s"] / r["summary"]["steps"])
+                   for r in done.values()
+                   if "failed" not in r and ladder_settings(key, r["settings"][key]) == r["settings"])
+    if not rungs:
         return 0.0
-    varied = [key for key, value in settings.items() if value != demo_settings()[key]]
-    def distance(r):
-        return sum(abs(np.log(r["settings"][key] / settings[key])) for key in varied)
-    nearest = min(done.values(), key=distance)
-    per_step = nearest["summary"]["wall_time_s"] / nearest["summary"]["steps"]
+    per_step = rungs[0][2]
+    if len(rungs) > 1:
+        (_, x0, y0), (_, x1, y1) = rungs[:2]
+        per_step = y0 * (y0 / y1) ** (np.log(settings[key] / x0) / np.log(x0 / x1))
     return per_step * MAX_STRAIN * height / (settings["loading.velocity"] * settings["time.dt"])
 
 

@@ -15,7 +15,7 @@ bond and load through the stage functions and reports:
   first line of the message.
 
 Prints the markdown tables and writes them, with what each outcome means for a user, to
-docs/stability.md. The whole bench takes about ten minutes on one core.
+docs/stability.md. The whole bench takes about a quarter of an hour.
 
     .venv/bin/python bench/stability.py [--n 150] [--only NAME ...] [--no-doc]
 """
@@ -83,12 +83,15 @@ class Case:
     build: Callable[[PackFile, Config, Path], None] | None = None
 
     def own_packing(self) -> bool:
+        """True when an override changes the packing (a key outside LOAD_GROUPS)."""
         return self.build is None and any(o.split(".")[0] not in LOAD_GROUPS
                                           for o in self.overrides)
 
 
 @dataclass
 class Outcome:
+    """What a case did: its kind, exit code, wall time, message and, if it ran, its numbers."""
+
     kind: str  # ran, refused, stopped, or unbounded (non-finite series: never expected)
     exit_code: int
     wall_time: float
@@ -127,63 +130,95 @@ def _subset(bodies, keep, centers=None):
 
 CASES = (
     Case("reference", "the shared sample as packed", "ran",
-         "The baseline the other rows compare with."),
+         "The baseline of the other rows. Even at the paper's speed the two walls of 150 grains "
+         "differ by several per cent before the peak: at this size one breakage is a jolt."),
     Case("stiff_implicit", "`cohesion.E=1e4`", "ran",
-         "Implicit bonds 10⁴ times stiffer stay bounded at the same time step (h ω_max far above "
-         "any explicit limit). With σr unchanged the bonds break at a strain 10⁴ times smaller: "
-         "the sample is broken almost at once; scale `cohesion.sigma_r` with E to keep the "
-         "strength ratio (next row).",
+         "Implicit bonds 10⁴ times stiffer stay bounded at the default step, where h ω_max is "
+         "far above the explicit scheme's limit of 1. With σr unchanged they break at a strain "
+         "10⁴ times smaller: the interactions in tension or shear (about half) fail within the "
+         "first steps and what follows is a nearly cohesionless packing, four orders of "
+         "magnitude weaker. Scale `cohesion.sigma_r` with E to keep the material (next row). "
+         "Stiff bonds take many more sweeps per step.",
          ("cohesion.E=1e4",)),
     Case("stiff_implicit_scaled", "`cohesion.E=1e4`, `cohesion.sigma_r=50`", "ran",
-         "Stiff bonds with the same σr/E: the same curve in units of E, at any stiffness.",
+         "E and σr both 10⁴ times larger are the reference material in other units: divided by "
+         "E the curve keeps its shape, with a peak about 10 % lower, and softens more slowly "
+         "after it (the test ends at `max_strain`). The gap is the solver's: on stiff bonds the "
+         "Gauss–Seidel sweep converges slowly and its relative-change test stops it short (on "
+         "the tiny test sample the elastic slope is 7 % low at `solver.tol = 1e-4`, 1 % low at "
+         "1e-6 for 15 times the sweeps). With stiff bonds, tighten `solver.tol`.",
          ("cohesion.E=1e4", "cohesion.sigma_r=50")),
     Case("stiff_explicit", "`cohesion.E=1e4`, `cohesion.integration=explicit`", "refused",
-         "The explicit option refuses to start where it would blow up, and says the largest "
-         "stable `time.dt`; keep the implicit default.",
+         "The explicit option refuses to start where h ω_max exceeds its limit, before any "
+         "step, and names a largest stable `time.dt`. Keep the implicit default.",
          ("cohesion.E=1e4", "cohesion.integration=explicit")),
+    Case("explicit_below_named_step",
+         "`cohesion.E=1e4`, `cohesion.sigma_r=50`, `cohesion.integration=explicit`, "
+         "`time.dt=1e-3` (below the step the refusal names), `loading.max_strain=1e-5`", "ran",
+         "Not yet what the refusal promises: below the time step it names, explicit stiff "
+         "bonds still diverge within a few dozen steps and the runaway guard stops the run "
+         "(exit code 1, nothing wrong written). The refusal's ω_max takes one bond against the "
+         "lightest pair, while a grain with several bonds vibrates faster; on the tiny test "
+         "sample the explicit scheme is stable only below about 0.3 of the named step.",
+         ("cohesion.E=1e4", "cohesion.sigma_r=50", "cohesion.integration=explicit",
+          "time.dt=1e-3", "loading.max_strain=1e-5")),
     Case("dt_1", "`time.dt=1`", "ran",
-         "A ten times larger step stays stable (implicit bonds, rigid contacts).",
+         "Ten times the default step is stable and several times cheaper. The elastic slope is "
+         "unchanged (within 0.2 % on the tiny test sample), but the peak comes later and a little "
+         "lower: fine for a quick scan, not for the strength.",
          ("time.dt=1",)),
     Case("no_breakage", "`cohesion.sigma_r=1e3`", "ran",
-         "Unbreakable bonds: the test ends at `loading.max_strain` (stop reason max_strain), "
-         "with a linear curve.",
+         "Unbreakable bonds: no interaction breaks, the stress still rises linearly when the "
+         "test ends at `loading.max_strain`. The 'peak' is then the last record: read "
+         "`stop_reason` before reading a strength.",
          ("cohesion.sigma_r=1e3",)),
     Case("instant_breakage", "`cohesion.sigma_r=1e-7`", "ran",
-         "Bonds break at the first steps; what is left is a cohesionless packing without lateral "
-         "walls.",
+         "Every interaction in tension or shear breaks at the first steps, the stress never "
+         "builds up and the test stops on the stress drop within a hundred steps; the 'peak' "
+         "is that of a cohesionless packing.",
          ("cohesion.sigma_r=1e-7",)),
     Case("z_3", "`cohesion.z_target=3`", "ran",
-         "A sparse network (half the bonds removed) runs; it is weaker and softer.",
+         "Half the bonds removed at random: the network runs, several times weaker, with its "
+         "peak later. Its walls disagree more before the peak: the mismatch column says how "
+         "far from quasi-static each breakage throws it.",
          ("cohesion.z_target=3",)),
     Case("phi_0.6", "`compaction.target_solid_fraction=0.6` (own packing)", "ran",
-         "The paper's loosest sample packs and loads.",
+         "The paper's loosest sample packs and loads: weaker and softer, with few interactions "
+         "broken when the stress drops.",
          ("compaction.target_solid_fraction=0.6",)),
     Case("phi_0.84", "`compaction.target_solid_fraction=0.84` (own packing)", "stopped",
-         "The paper's densest sample: 150 grains jam before φ = 0.84; the pack stage stops "
-         "with exit code 1 and says the φ reached. Use more grains or a lower target.",
+         "150 grains jam before the paper's densest φ: the pack stage stops with exit code 1 "
+         "(interpenetration beyond `guards.max_overlap`) and writes no pack.h5. Choose a lower "
+         "target or more grains.",
          ("compaction.target_solid_fraction=0.84",)),
     Case("mu_0", "`contact.mu_pp=0`", "ran",
-         "Frictionless grains: the bonds carry all the shear.",
+         "Frictionless grains run, with fewer sweeps; the peak is a little lower.",
          ("contact.mu_pp=0",)),
     Case("mu_1", "`contact.mu_pp=1`", "ran",
-         "High friction: more sweeps per step, still converged.",
+         "Friction 1 runs, with more sweeps per step and a slightly higher peak.",
          ("contact.mu_pp=1",)),
     Case("size_ratio_0.9", "`particles.size_ratio=0.9` (own packing)", "ran",
-         "Diameters from 0.1 to 1.9 d (mass ratio up to 360) pack and load.",
+         "Diameters from 0.1 to 1.9 d (masses over a ratio of about 300) pack and load; the "
+         "small grains cost nothing in stability.",
          ("particles.size_ratio=0.9",)),
     Case("fast_loading", "`loading.velocity=2e-2` (1000× the paper's)", "ran",
-         "Runs, but the walls disagree: the test is dynamic, not quasi-static; read the "
-         "mismatch before using the peak.",
+         "Bounded, but dynamic: the walls disagree by more than half the stress, which is still "
+         "rising at `max_strain` and already about three times the quasi-static peak. The "
+         "mismatch column is the test: a run is quasi-static only where it stays at a few per "
+         "cent.",
          ("loading.velocity=2e-2",)),
     Case("slivers", "`smoothing.depth=0.6`, `smoothing.min_area_fraction=0.05` (own packing)",
          "ran",
-         "Grains at the walls clipped to slivers (light, thin bodies) stay bounded.",
+         "Clipping 0.6 d at each wall leaves light slivers (a few grains are dropped): they "
+         "move faster than whole grains but stay far below the runaway guard, and the test "
+         "runs as usual.",
          ("smoothing.depth=0.6", "smoothing.min_area_fraction=0.05")),
     Case("three_grains", "a pack.h5 of 3 grains of the sample, walls on them", "ran",
-         "The smallest network (one triangle, 3 pairs) bonds and loads.",
+         "The smallest network, one triangle of 3 bonded pairs, bonds and loads to failure.",
          build=three_grains),
     Case("collinear", "a pack.h5 of 4 grains with collinear centres", "refused",
-         "No triangulation: the bond stage refuses with exit code 2 and says why.",
+         "No triangulation exists: the bond stage (or load, which runs it) refuses with exit "
+         "code 2 and says why.",
          build=collinear_centres),
 )
 
@@ -302,7 +337,7 @@ any work (exit code 2). Regenerate this page with
 
     {COMMAND}
 
-(about {total / 60:.0f} minutes on one core). The shared sample is
+(it took {total / 60:.0f} minutes when this page was written). The shared sample is
 
 ```yaml
 {base_text}
@@ -312,6 +347,26 @@ with every other key at its default (config.md). Cases that change only bond, co
 time-step, solver or guard keys reuse its packing, with those keys changed from the bond stage
 on (a `--set` given to `granfrac run` would also change the packing where the key enters it,
 such as the friction of the deposit); cases marked "own packing" pack a sample of their own.
+
+`tests/pipeline/test_extreme_cases.py` checks the same outcomes on the 100-grain sample of the
+test suite, and `tests/pipeline/test_guards.py` the guards below.
+
+## When a guard stops a run
+
+After every step of the load stage (and of the pack stage's phases), three guards look for a
+run going wrong: non-finite velocities or residual (NaN or inf), kinetic energy per grain above
+`guards.max_kinetic_energy` (runaway), and interpenetration deeper than `guards.max_overlap`.
+A guard that trips stops the run with exit code 1 and one line naming the step and the cause
+(the rows `explicit_below_named_step` and `phi_0.84` below show two). Nothing is written at
+that point: load.h5 stays
+the one of the last checkpoint (`loading.checkpoint_every`), with status `running`. Once the
+cause is removed (a bound restored, a smaller `time.dt`...), `granfrac load RUN_DIR --resume`
+continues from that checkpoint and ends with the same series as a run never interrupted.
+Steps that stop at `solver.max_iter` before reaching `solver.tol` are not an error: they are
+counted (`non_converged_steps` in load.h5 and summary.json), and the load stage ends with a
+`warning:` line when they exceed `guards.max_nonconverged_share` of the steps.
+
+## Reading the tables
 
 Columns: peak σ and ε at peak, the axial stress (mean of the two walls, in units of the paste's
 E = 1, except where E is changed) and the strain at its peak; broken at end, the share of

@@ -118,14 +118,17 @@ def _in_normal_cone(v, i, wx, wy):
 
 
 @njit(cache=True, inline="always")
-def _clip_manifold(ref, inc, face, ref_is_b, alert, gap, normal, point, feature):
+def _clip_manifold(ref, inc, face, ref_is_b, need_support, alert, gap, normal, point,
+                   feature):
     """Face-based manifold: clip the incident edge of ``inc`` to the side planes of ``face`` of
     ``ref`` (Sutherland–Hodgman on one segment) and keep the points with separation <= alert.
 
     The incident edge is the one most anti-parallel to the reference normal n: it starts or ends
     at the support vertex of ``inc`` in the direction −n. A kept point P of the incident edge
     has gap n · (P − r_f) and contact point P − gap n / 2. ``ref_is_b`` says that ``ref`` is
-    body B; the manifold normal is then −n, so that it points from A to B.
+    body B; the manifold normal is then −n, so that it points from A to B. With
+    ``need_support``, a face whose side planes leave out the support vertex, the deepest point,
+    is refused: returns −1.
     """
     nr = ref.shape[0]
     ni = inc.shape[0]
@@ -171,6 +174,10 @@ def _clip_manifold(ref, inc, face, ref_is_b, alert, gap, normal, point, feature)
     # one point; below that, the edge lies wholly past a side plane.
     extent = (lam_hi - lam_lo) * (u1 - u2)
     slack = TIE_REL * length
+    if need_support:
+        u = u1 if support == i1 else u2
+        if u < -slack or u > length + slack:
+            return -1
     if extent < -slack:
         return 0
     ends = 2
@@ -204,11 +211,11 @@ def _clip_manifold(ref, inc, face, ref_is_b, alert, gap, normal, point, feature)
 
 
 @njit(cache=True, inline="always")
-def _face_manifold(va, vb, fa, fb, ref_is_b, alert, gap, normal, point, feature):
+def _face_manifold(va, vb, fa, fb, ref_is_b, need_support, alert, gap, normal, point, feature):
     """The manifold on A's face fa, or on B's face fb if ``ref_is_b``."""
     if ref_is_b:
-        return _clip_manifold(vb, va, fb, True, alert, gap, normal, point, feature)
-    return _clip_manifold(va, vb, fa, False, alert, gap, normal, point, feature)
+        return _clip_manifold(vb, va, fb, True, need_support, alert, gap, normal, point, feature)
+    return _clip_manifold(va, vb, fa, False, need_support, alert, gap, normal, point, feature)
 
 
 @njit(cache=True, inline="always")
@@ -222,8 +229,8 @@ def collide_polygons(va, vb, alert, gap, normal, point, feature):
     distance d >= s, s > alert means no contact. When the polygons overlap (s <= 0) or the
     closest features include a face (s = d), the face reaching s is the reference face (A's
     unless B's is better by the tie tolerances, and the earliest of a polygon's tied faces; the
-    strictly best face if that one clips nothing), and the manifold is the incident edge clipped
-    to it (its smallest gap is then s = d when separated). Otherwise the closest features are
+    strictly best face if that one leaves the deepest incident vertex out), and the manifold is
+    the incident edge clipped to it (its smallest gap is then s = d when separated). Otherwise the closest features are
     two vertices a_i, b_j (b_j − a_i lies in both normal cones), and the manifold is one point
     with gap = d = |b_j − a_i| and the normal along b_j − a_i.
     """
@@ -252,12 +259,14 @@ def collide_polygons(va, vb, alert, gap, normal, point, feature):
             return 1
     else:
         tol += FLIP_REL * -s
-    ref_is_b = sb > sa + tol
-    count = _face_manifold(va, vb, fa_kept, fb_kept, ref_is_b, alert, gap, normal, point, feature)
-    if count == 0:
-        # A face preferred to a slightly better one can miss the incident edge (the edge lies
-        # past the face's side planes): the strictly best face decides then.
-        count = _face_manifold(va, vb, fa, fb, sb > sa, alert, gap, normal, point, feature)
+    count = _face_manifold(va, vb, fa_kept, fb_kept, sb > sa + tol, True, alert, gap, normal,
+                           point, feature)
+    if count < 0:
+        # A face preferred to a slightly better one may leave the incident polygon's deepest
+        # vertex past its side planes (next to a nearly collinear face, or on the other body):
+        # the strictly best face decides then.
+        count = _face_manifold(va, vb, fa, fb, sb > sa, False, alert, gap, normal, point,
+                               feature)
     return count
 
 

@@ -37,7 +37,7 @@ RELAX_STEPS = 200
 
 
 def wall_speeds(width: float, height: float, final_width: float, final_height: float,
-                speed: float) -> tuple[float, float, int]:
+                speed: float) -> tuple[float, float, float]:
     """(horizontal speed, vertical speed, duration) of each wall: both pairs arrive together."""
     closing = max(abs(width - final_width), abs(height - final_height))
     duration = closing / (2.0 * speed)
@@ -132,7 +132,7 @@ def compact(bodies: Bodies, walls: Walls, config: Config, final_width: float,
     if c.mix_every:
         # A last mixing cycle at the target releases the force chains that the walls built:
         # the grains keep their places but no longer press on one another (only the locations
-        # are kept, as in the paper), so that the loading finds the paste, not rigid chains.
+        # are kept, as in the paper).
         _mix(engine, config, rng)
         cycles += 1
     remaining_overlap = relax_overlaps(engine, config)
