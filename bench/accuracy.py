@@ -1,25 +1,26 @@
 """Error against run time of the load stage: time step, solver tolerance and loading speed.
 
-One sample, the demo's (configs/demo.yaml), is packed once and bonded once, and cached under
-bench/out/accuracy/. Each of three ladders varies one setting, the others keeping the demo's
-values (time.dt = 0.1, solver.tol = 1e-4, loading.velocity = 1e-4); every run is the load stage
-on a copy of the sample whose stored config (pack.h5 and bonds.h5) carries the setting. So that
-the runs compare, they all record every RECORD_STRAIN of strain, stop at MAX_STRAIN (past the
-peak and the load drops after it) unless the sample has lost all but STOP_DROP of its peak
-stress, and write no snapshot or checkpoint on the way.
+One sample, the demo's (configs/demo.yaml: 400 grains, seed 2016), is packed once and bonded
+once, and cached under bench/out/accuracy/sample. Each ladder of LADDERS varies one setting (the
+last one two together), the others keeping their CENTRE values; every run is the load stage on
+a copy of the sample whose stored config (pack.h5 and bonds.h5) carries the setting. So that the
+runs compare, they all record every RECORD_STRAIN of strain, stop at MAX_STRAIN (past the peak
+and the load drops after it) unless the sample has lost all but STOP_DROP of its peak stress,
+and write no snapshot or checkpoint on the way.
 
-A run is compared with its ladder's reference, the finest setting that has finished: E_M (the
-report's fit), peak stress and peak strain, each as a relative error; and the stress–strain curve,
-as the relative L2 difference of the stress interpolated on the reference's records, over two
-windows: up to the reference's peak strain (the pre-peak curve) and up to 1.2 × it (the brief
-post-peak drop included).
+A run is compared with its ladder's reference, the finest rung that has finished: E_M by the
+report's fit (report.fit) and by the same fit on the first loading branch only, peak stress
+and peak strain, each as a relative error; and the stress–strain curve, as the relative L2
+difference of the stress interpolated on the reference's records, up to the reference's peak
+strain and up to PEAK_WINDOW × it.
 
 Each finished run is appended as one JSON line to bench/out/accuracy/runs.jsonl (settings,
-solver counts, times, the curve); a run already there is not run again, so an interrupted ladder
-goes on where it stopped and a partial ladder still gives a table. A run whose estimated time
-would overrun ``--budget`` (minutes of wall time since the start) is skipped. At the end the
-table is printed and written to bench/out/accuracy/table.md, the stress–strain curves to
-bench/out/accuracy/curves.png and the error against run time to docs/accuracy.png.
+summary, CPU time, the curve); a run already there is not run again, so an interrupted ladder
+goes on where it stopped and a partial ladder still gives a table. The runs go rung by rung
+across the ladders, and a run whose estimated time would overrun ``--budget`` (minutes of wall
+time since the start) is skipped. At the end the tables are printed and written to
+bench/out/accuracy/table.md, and docs/accuracy.png draws the errors against the CPU time of the
+load stage (single-threaded, so its wall time on an idle core) and the stress–strain curves.
 
     .venv/bin/python bench/accuracy.py [--budget 55] [--report-only]
 """
@@ -53,14 +54,17 @@ SAMPLE = OUT / "sample"
 RESULTS = OUT / "runs.jsonl"
 FIGURE = ROOT / "docs" / "accuracy.png"
 
-# Each ladder: the config key it varies and its settings, coarsest first; the last is the
-# reference. A ladder's other keys keep their CENTRE values, the middle rung of each ladder, so
-# that the centre run is a rung of all three and runs once.
+# Each ladder: its name, the config keys it sets (together, to one value) and the values,
+# coarsest first; the last is the reference. A ladder's other keys keep their CENTRE values, the
+# middle rung of each ladder, so that the centre run is a rung of all of them and runs once.
+# Under the relative-change stop of the solver, a slower loading is also a looser solve (see
+# docs/accuracy.md), so the last ladder slows the loading with the tolerance in proportion.
 CENTRE = {"time.dt": 0.1, "solver.tol": 1e-4, "loading.velocity": 1e-4}
 LADDERS = {
-    "time.dt": (0.4, 0.2, 0.1, 0.05, 0.025),
-    "solver.tol": (1e-2, 1e-3, 1e-4, 1e-5, 1e-6),
-    "loading.velocity": (1e-3, 3e-4, 1e-4, 3e-5, 1e-5),
+    "dt": (("time.dt",), (0.4, 0.2, 0.1, 0.05, 0.025)),
+    "tol": (("solver.tol",), (1e-2, 1e-3, 1e-4, 1e-5, 1e-6)),
+    "V": (("loading.velocity",), (1e-3, 3e-4, 1e-4, 3e-5, 1e-5)),
+    "V, tol = V": (("loading.velocity", "solver.tol"), (1e-3, 3e-4, 1e-4, 3e-5, 1e-5)),
 }
 RECORD_STRAIN = 5e-6
 MAX_STRAIN = 4e-3
@@ -74,19 +78,19 @@ def run_name(settings: dict[str, float]) -> str:
     return "_".join(f"{key.split('.')[1]}={value:g}" for key, value in settings.items())
 
 
-def ladder_settings(key: str, value: float) -> dict[str, float]:
-    """The settings of one rung: ``key = value``, the other keys at their CENTRE values."""
-    return {**CENTRE, key: value}
+def ladder_settings(ladder: str, value: float) -> dict[str, float]:
+    """The settings of one rung: the ladder's keys at ``value``, the others at CENTRE's."""
+    return {**CENTRE, **{key: value for key in LADDERS[ladder][0]}}
 
 
 def all_settings() -> list[dict[str, float]]:
     """Every distinct run, in running order: rung by rung across the ladders, coarsest first,
     so that the costly fine ends (the references) come last and a budget cuts them alike."""
     runs = []
-    for rung in zip(*LADDERS.values()):
-        for key, value in zip(LADDERS, rung):
-            if ladder_settings(key, value) not in runs:
-                runs.append(ladder_settings(key, value))
+    for rung in zip(*(values for _, values in LADDERS.values())):
+        for ladder, value in zip(LADDERS, rung):
+            if ladder_settings(ladder, value) not in runs:
+                runs.append(ladder_settings(ladder, value))
     return runs
 
 
@@ -160,21 +164,21 @@ def read_results() -> dict[str, dict]:
 def estimated_time(settings: dict[str, float], done: dict[str, dict], height: float) -> float:
     """Wall seconds a run should take: its steps × an estimate of the wall time per step.
 
-    The time per step is that of the finished rung of the same ladder nearest to the run,
+    The time per step is that of the finished rung nearest to the run in its ladder,
     extrapolated log-linearly in the setting from the two nearest when there are two (a
     tighter tolerance costs more sweeps per step, and the extrapolation says how many more).
     """
-    key = next((k for k, v in settings.items() if v != CENTRE[k]), "time.dt")
-    rungs = sorted((abs(np.log(r["settings"][key] / settings[key])), r["settings"][key],
-                    r["summary"]["wall_time_s"] / r["summary"]["steps"])
-                   for r in done.values()
-                   if "failed" not in r and ladder_settings(key, r["settings"][key]) == r["settings"])
+    ladder, value = next((ladder, value) for ladder, (_, values) in LADDERS.items()
+                         for value in values if ladder_settings(ladder, value) == settings)
+    rungs = sorted((abs(np.log(v / value)), v, r["summary"]["wall_time_s"] / r["summary"]["steps"])
+                   for v in LADDERS[ladder][1]
+                   if (r := done.get(run_name(ladder_settings(ladder, v)))) and "failed" not in r)
     if not rungs:
         return 0.0
     per_step = rungs[0][2]
     if len(rungs) > 1:
         (_, x0, y0), (_, x1, y1) = rungs[:2]
-        per_step = y0 * (y0 / y1) ** (np.log(settings[key] / x0) / np.log(x0 / x1))
+        per_step = y0 * (y0 / y1) ** (np.log(value / x0) / np.log(x0 / x1))
     return per_step * MAX_STRAIN * height / (settings["loading.velocity"] * settings["time.dt"])
 
 
@@ -254,11 +258,12 @@ def ladder_rows(results: dict[str, dict]) -> dict[str, list[tuple[float, dict | 
     comparison None if the rung has not run and the run's line if it failed. The reference is
     the finest rung that has finished."""
     rows = {}
-    for key, values in LADDERS.items():
-        runs = [(value, results.get(run_name(ladder_settings(key, value)))) for value in values]
+    for ladder, (_, values) in LADDERS.items():
+        runs = [(value, results.get(run_name(ladder_settings(ladder, value))))
+                for value in values]
         finished = [run for _, run in runs if run and "failed" not in run]
-        rows[key] = [(value, run if not run or "failed" in run else compare(run, finished[-1]))
-                     for value, run in runs]
+        rows[ladder] = [(value, compare(run, finished[-1]) if run and "failed" not in run
+                         else run) for value, run in runs]
     return rows
 
 
@@ -267,9 +272,11 @@ def number(x: float | None, digits: int = 3) -> str:
 
 
 def percent(x: float | None, signed: bool = True) -> str:
+    """``x`` in per cent: whole numbers from 10 % up, one decimal below."""
     if x is None:
         return "–"
-    return f"{100 * x:+.2g}%" if signed else f"{100 * x:.2g}%"
+    digits = 0 if abs(x) >= 0.1 else 1
+    return f"{100 * x:{'+' if signed else ''}.{digits}f}%"
 
 
 # The two tables: the cost of each rung, then its measures and their errors.
@@ -285,7 +292,8 @@ def cost_cells(c: dict) -> list[str]:
 
 
 def error_cells(c: dict, is_reference: bool) -> list[str]:
-    values = [f"{number(c['young'])} ({number(c['young_r2'], 2)})", number(c["young_branch"]),
+    r2 = "–" if c["young_r2"] is None else f"{c['young_r2']:.2f}"
+    values = [f"{number(c['young'])} ({r2})", number(c["young_branch"]),
               number(c["peak_stress"], 4), number(c["peak_strain"], 3)]
     if is_reference:
         return values + ["ref."] * 6
@@ -299,7 +307,7 @@ def table(rows: dict[str, list[tuple[float, dict | None]]], columns: tuple[str, 
     """A Markdown table of every rung, ``cells(comparison, is_reference)`` giving its cells."""
     lines = ["| ladder | value | " + " | ".join(columns) + " |",
              "|---|---|" + "---:|" * len(columns)]
-    for key, rungs in rows.items():
+    for ladder, rungs in rows.items():
         reference = max((i for i, (_, c) in enumerate(rungs) if c and "failed" not in c),
                         default=None)
         for i, (value, c) in enumerate(rungs):
@@ -307,7 +315,7 @@ def table(rows: dict[str, list[tuple[float, dict | None]]], columns: tuple[str, 
                 row = [f"failed: {c['failed']}" if c else "not run"] + [""] * (len(columns) - 1)
             else:
                 row = cells(c, i == reference)
-            lines.append(f"| `{key}` | {value:g} | " + " | ".join(row) + " |")
+            lines.append(f"| {ladder} | {value:g} | " + " | ".join(row) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -316,25 +324,31 @@ PANELS = (("err_curve", "stress–strain curve up to 1.2 ε_peak (relative L2)")
           ("err_pre_peak", "stress–strain curve up to ε_peak (relative L2)"),
           ("err_young_branch", "E_M of the first branch (|relative error|)"),
           ("err_peak_stress", "peak stress (|relative error|)"))
-SHORT = {"time.dt": "dt", "solver.tol": "tol", "loading.velocity": "V"}
 
 
-def error_figure(rows: dict[str, list[tuple[float, dict | None]]], path: Path) -> None:
-    """Log–log error against the load stage's run time, a panel per measure, a series per
-    ladder, each marker labelled with its setting; the reference's time is a dotted line."""
+def figure(rows: dict[str, list[tuple[float, dict | None]]], results: dict[str, dict],
+           path: Path) -> None:
+    """Above, log–log error against the load stage's run time, a panel per measure, a series
+    per ladder, each marker labelled with its setting, the reference's time a dotted line;
+    below, the stress–strain curves of each ladder, up to 1.3 × the centre run's peak stress
+    (the impact at the start of the fastest loading goes off the top)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(2, 2, figsize=(11, 8.5), sharex=True)
+    fig = plt.figure(figsize=(12, 12), layout="constrained")
+    above, below = fig.subfigures(2, 1, height_ratios=(2.3, 1))
+    axes = above.subplots(2, 2, sharex=True)
+    colours = dict(zip(LADDERS, ("C0", "C1", "C2", "C3")))
     for ax, (measure, title) in zip(axes.flat, PANELS):
-        for (key, rungs), colour in zip(rows.items(), ("C0", "C1", "C2")):
+        for ladder, rungs in rows.items():
             done = [(value, c) for value, c in rungs if c and "failed" not in c]
             points = [(value, c["cpu_s"], abs(c[measure])) for value, c in done[:-1]
                       if c[measure]]
+            colour = colours[ladder]
             if points:
                 ax.plot([t for _, t, _ in points], [e for _, _, e in points], "o-",
-                        color=colour, label=SHORT[key])
+                        color=colour, label=ladder)
             for value, t, e in points:
                 ax.annotate(f"{value:g}", (t, e), textcoords="offset points", xytext=(4, 4),
                             fontsize=7, color=colour)
@@ -345,33 +359,24 @@ def error_figure(rows: dict[str, list[tuple[float, dict | None]]], path: Path) -
     for ax in axes[1]:
         ax.set_xlabel("run time of the load stage (CPU s; dotted: the reference's)")
     axes[0, 0].legend(title="ladder")
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-
-
-def curves_figure(results: dict[str, dict], path: Path) -> None:
-    """The stress–strain curves of each ladder, one panel per ladder."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, len(LADDERS), figsize=(15, 4.5), sharey=True)
-    for ax, (key, values) in zip(axes, LADDERS.items()):
+    curves = below.subplots(1, len(LADDERS), sharey=True)
+    for ax, (ladder, (_, values)) in zip(curves, LADDERS.items()):
         for value in values:
-            run = results.get(run_name(ladder_settings(key, value)))
+            run = results.get(run_name(ladder_settings(ladder, value)))
             if run and "failed" not in run:
-                ax.plot(run["strain"], run["stress"], lw=1, label=f"{SHORT[key]} = {value:g}")
-        ax.set(xlabel="strain", title=key)
-        ax.legend(fontsize=8)
-    axes[0].set_ylabel("axial stress / E")
-    fig.tight_layout()
+                ax.plot(run["strain"], run["stress"], lw=0.8, label=f"{value:g}")
+        ax.set(xlabel="strain", title=f"ladder {ladder}")
+        ax.legend(fontsize=7)
+    curves[0].set_ylabel("axial stress / E")
+    centre = results.get(run_name(CENTRE))
+    if centre:
+        curves[0].set_ylim(0.0, 1.3 * centre["summary"]["peak_stress"])
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
 def report() -> None:
-    """The table, the curves and the figure from the finished runs."""
+    """The tables and the figure from the finished runs."""
     results = read_results()
     if not results:
         sys.exit(f"no finished runs in {RESULTS}")
@@ -380,8 +385,7 @@ def report() -> None:
             + table(rows, ERROR_COLUMNS, error_cells))
     (OUT / "table.md").write_text(text)
     print(text)
-    curves_figure(results, OUT / "curves.png")
-    error_figure(rows, FIGURE)
+    figure(rows, results, FIGURE)
 
 
 def main() -> None:
