@@ -136,17 +136,18 @@ CASES = (
          "Implicit bonds 10⁴ times stiffer stay bounded at the default step, where h ω_max is "
          "far above the explicit scheme's limit of 1. With σr unchanged they break at a strain "
          "10⁴ times smaller: the interactions in tension or shear (about half) fail within the "
-         "first steps and what follows is a nearly cohesionless packing, four orders of "
-         "magnitude weaker. Scale `cohesion.sigma_r` with E to keep the material (next row). "
+         "first steps and what follows is a nearly cohesionless packing, hundreds of times "
+         "weaker. Scale `cohesion.sigma_r` with E to keep the material (next row). "
          "Stiff bonds take many more sweeps per step.",
          ("cohesion.E=1e4",)),
     Case("stiff_implicit_scaled", "`cohesion.E=1e4`, `cohesion.sigma_r=50`", "ran",
-         "E and σr both 10⁴ times larger are the reference material in other units: divided by "
-         "E the curve keeps its shape, with a peak about 10 % lower, and softens more slowly "
-         "after it (the test ends at `max_strain`). The gap is the solver's: on stiff bonds the "
-         "Gauss–Seidel sweep converges slowly and its relative-change test stops it short (on "
-         "the tiny test sample the elastic slope is 7 % low at `solver.tol = 1e-4`, 1 % low at "
-         "1e-6 for 15 times the sweeps). With stiff bonds, tighten `solver.tol`.",
+         "E and σr both 10⁴ times larger describe the reference material in other units: "
+         "divided by 10⁴ the curve should be the reference's. It runs bounded but is not quite "
+         "that curve. The elastic slope comes out a few per cent low, because on stiff bonds "
+         "the Gauss–Seidel sweep converges slowly and its relative-change test stops it short "
+         "(on the tiny test sample: 7 % low at `solver.tol = 1e-4`, 1 % at 1e-6 for 15 times "
+         "the sweeps); the peak, which a few breakages decide on 150 grains, moves more. With "
+         "stiff bonds, tighten `solver.tol`.",
          ("cohesion.E=1e4", "cohesion.sigma_r=50")),
     Case("stiff_explicit", "`cohesion.E=1e4`, `cohesion.integration=explicit`", "refused",
          "The explicit option refuses to start where h ω_max exceeds its limit, before any "
@@ -164,8 +165,8 @@ CASES = (
           "time.dt=1e-3", "loading.max_strain=1e-5")),
     Case("dt_1", "`time.dt=1`", "ran",
          "Ten times the default step is stable and several times cheaper. The elastic slope is "
-         "unchanged (within 0.2 % on the tiny test sample), but the peak comes later and a little "
-         "lower: fine for a quick scan, not for the strength.",
+         "unchanged (within 0.2 % on the tiny test sample); the peak moves by a few per cent: "
+         "fine for a quick scan, check the strength at the default step.",
          ("time.dt=1",)),
     Case("no_breakage", "`cohesion.sigma_r=1e3`", "ran",
          "Unbreakable bonds: no interaction breaks, the stress still rises linearly when the "
@@ -178,9 +179,9 @@ CASES = (
          "is that of a cohesionless packing.",
          ("cohesion.sigma_r=1e-7",)),
     Case("z_3", "`cohesion.z_target=3`", "ran",
-         "Half the bonds removed at random: the network runs, several times weaker, with its "
-         "peak later. Its walls disagree more before the peak: the mismatch column says how "
-         "far from quasi-static each breakage throws it.",
+         "Half the bonds removed at random: the network runs, several times softer and weaker. "
+         "Its walls disagree more before the peak: the mismatch column says how far from "
+         "quasi-static each breakage throws it.",
          ("cohesion.z_target=3",)),
     Case("phi_0.6", "`compaction.target_solid_fraction=0.6` (own packing)", "ran",
          "The paper's loosest sample packs and loads: weaker and softer, with few interactions "
@@ -195,26 +196,30 @@ CASES = (
          "Frictionless grains run, with fewer sweeps; the peak is a little lower.",
          ("contact.mu_pp=0",)),
     Case("mu_1", "`contact.mu_pp=1`", "ran",
-         "Friction 1 runs, with more sweeps per step and a slightly higher peak.",
+         "Friction 1 runs, with more sweeps per step; the sample is stiffer and stronger.",
          ("contact.mu_pp=1",)),
     Case("size_ratio_0.9", "`particles.size_ratio=0.9` (own packing)", "ran",
          "Diameters from 0.1 to 1.9 d (masses over a ratio of about 300) pack and load; the "
          "small grains cost nothing in stability.",
          ("particles.size_ratio=0.9",)),
-    Case("fast_loading", "`loading.velocity=2e-2` (1000× the paper's)", "ran",
-         "Bounded, but dynamic: the walls disagree by more than half the stress, which is still "
-         "rising at `max_strain` and already about three times the quasi-static peak. The "
-         "mismatch column is the test: a run is quasi-static only where it stays at a few per "
-         "cent.",
-         ("loading.velocity=2e-2",)),
+    Case("fast_loading",
+         "`loading.velocity=2e-2` (1000× the paper's), `loading.record_every=1`", "ran",
+         "Bounded, but nothing quasi-static is measured: the top wall starting at this speed "
+         "is an impact. The stress of the first steps, on the top wall alone (mismatch 2), is "
+         "far above the quasi-static peak; once a bond has broken, the stress falling below "
+         "half of that spike ends the test by the stop rule. The mismatch column is the test: "
+         "a run is quasi-static only where it stays at a few per cent.",
+         ("loading.velocity=2e-2", "loading.record_every=1")),
     Case("slivers", "`smoothing.depth=0.6`, `smoothing.min_area_fraction=0.05` (own packing)",
          "ran",
-         "Clipping 0.6 d at each wall leaves light slivers (a few grains are dropped): they "
-         "move faster than whole grains but stay far below the runaway guard, and the test "
-         "runs as usual.",
+         "Clipping 0.6 d at each wall leaves light slivers along both walls (a few grains "
+         "are dropped): they stay far below the runaway guard and the test runs as usual.",
          ("smoothing.depth=0.6", "smoothing.min_area_fraction=0.05")),
     Case("three_grains", "a pack.h5 of 3 grains of the sample, walls on them", "ran",
-         "The smallest network, one triangle of 3 bonded pairs, bonds and loads to failure.",
+         "The smallest network, one triangle of 3 bonded pairs, bonds and loads and stays "
+         "bounded. It is no sample: the stress is that of three grains and their contacts, and "
+         "once bonds fail they can wedge between the walls, where it climbs far above a "
+         "sample's strength.",
          build=three_grains),
     Case("collinear", "a pack.h5 of 4 grains with collinear centres", "refused",
          "No triangulation exists: the bond stage (or load, which runs it) refuses with exit "
@@ -368,8 +373,9 @@ counted (`non_converged_steps` in load.h5 and summary.json), and the load stage 
 
 ## Reading the tables
 
-Columns: peak σ and ε at peak, the axial stress (mean of the two walls, in units of the paste's
-E = 1, except where E is changed) and the strain at its peak; broken at end, the share of
+Columns: peak σ and ε at peak, the axial stress (mean of the two walls, in the units of the
+shared sample, whose paste has E = 1: divide by 10⁴ on the rows with `cohesion.E=1e4`) and the
+strain at its peak; broken at end, the share of
 cohesive interactions broken when the test stopped; max E_k / grain, the largest kinetic energy
 per grain over the records (the runaway guard is at `guards.max_kinetic_energy` = 1); mismatch,
 the largest |σ_top − σ_bottom| / σ before the peak (DESIGN §5; a quasi-static test keeps it to a

@@ -1,6 +1,6 @@
 # A small sample of the paper's benchmark: all of `make demo` in a few minutes on 2 cores.
-# Loading 2.5x faster than the paper's: top and bottom wall stresses still agree within 5%
-# before the peak at this size (docs/accuracy.md).
+# Loading 2.5x faster than the paper's (the stiffness and peak stress do not change with the
+# speed at this size once solver.tol <= loading.velocity: docs/accuracy.md).
 name: demo
 seed: 2016
 particles:
@@ -11,3 +11,5 @@ loading:
   snapshot_every: 2000
   checkpoint_every: 10000
   max_strain: 0.03
+solver:
+  tol: 5.0e-5             # no larger than the loading speed (docs/accuracy.md)

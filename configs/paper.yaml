@@ -27,3 +27,5 @@ loading:
   stop_drop: 0.5
 time:
   dt: 0.1
+solver:
+  tol: 2.0e-5            # no larger than the loading speed (docs/accuracy.md)

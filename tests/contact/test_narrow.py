@@ -40,10 +40,24 @@ def place(shape: np.ndarray, turn: float, shift) -> np.ndarray:
     return shape @ np.array([[c, s], [-s, c]]) + np.asarray(shift, dtype=float)
 
 
+def with_flat_vertex(shape: np.ndarray, k: int, bulge: float) -> np.ndarray:
+    """The polygon with a vertex added near the middle of edge k, ``bulge`` outside it: two
+    nearly collinear faces."""
+    k %= len(shape)
+    start, end = shape[k], shape[(k + 1) % len(shape)]
+    edge = end - start
+    middle = 0.5 * (start + end) + bulge * np.array([edge[1], -edge[0]]) / np.hypot(*edge)
+    return np.insert(shape, k + 1, middle, axis=0)
+
+
+regular = st.builds(regular_polygon, st.integers(3, 12), st.floats(0.3, 1.2),
+                    st.floats(0, 2 * np.pi))
 shapes = st.one_of(
-    st.builds(regular_polygon, st.integers(3, 12), st.floats(0.3, 1.2), st.floats(0, 2 * np.pi)),
+    regular,
     st.lists(st.tuples(st.floats(-1, 1), st.floats(-1, 1)), min_size=3, max_size=12)
     .map(hull).filter(lambda v: v is not None),
+    st.builds(with_flat_vertex, regular, st.integers(0, 11),
+              st.sampled_from([1e-12, 1e-10, 1e-8, 1e-6])),
 )
 
 
@@ -297,10 +311,23 @@ def test_nearly_collinear_faces_do_not_hide_a_contact():
     for lift in (0.0, 0.01):
         edge = a[0] - a[3]
         up = lift * np.array([edge[1], -edge[0]]) / np.hypot(*edge)
-        gap, _, point, _ = manifold(collide_polygons, a, b + up, 0.25)
+        gap, _, _, _ = manifold(collide_polygons, a, b + up, 0.25)
         assert len(gap) >= 1 and gap.min() == pytest.approx(lift, abs=1e-9)
-        gap, _, point, _ = manifold(collide_polygon_disc, a, b[0] + 2 * up, lift, 0.25)
+        gap, _, _, _ = manifold(collide_polygon_disc, a, b[0] + 2 * up, lift, 0.25)
         assert gap == pytest.approx([lift], abs=1e-9)
+
+
+def test_vertex_next_to_a_nearly_collinear_face():
+    # B's top is two faces 2e-9 rad apart; A's lowest vertex lies just past their common vertex,
+    # above face 3, and the two faces' separations tie: face 2 must give way to face 3.
+    eps, delta, h = 1e-9, 1e-3, 0.01
+    b = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 0.0], [0.0, eps], [-1.0, 0.0]])
+    a = np.array([[-delta, h], [0.3 - delta, h + 0.5], [-0.3 - delta, h + 0.5]])
+    distance = Polygon(a).distance(Polygon(b))
+    for first, second, sign in ((a, b, 1.0), (b, a, -1.0)):
+        gap, normal, _, _ = manifold(collide_polygons, first, second, 0.05)
+        assert len(gap) >= 1 and gap.min() == pytest.approx(distance, abs=1e-12)
+        np.testing.assert_allclose(sign * normal, (0.0, -1.0), atol=1e-8)
 
 
 def test_corners_touching_at_one_point():

@@ -129,3 +129,21 @@ def test_bodies_from_discs_and_mixed():
 def test_too_many_vertices_are_refused():
     with pytest.raises(GeometryError, match="allowed 3"):
         bodies_from_polygons([regular_polygon(MAX_VERTICES + 1, 1.0)], [[0, 0]])
+    with pytest.raises(GeometryError, match="allowed 3"):
+        bodies_from_polygons([[[0, 0], [1, 0], [2, 0]]], [[0, 0]])
+
+
+def test_collinear_and_repeated_vertices_are_dropped():
+    square = np.array([[0, 0], [1, 0], [1, 0], [1, 0.5 + 1e-14], [1, 1], [0.5, 1], [0, 1]])
+    bodies = bodies_from_polygons([square], [[0, 0]])
+    np.testing.assert_allclose(bodies.polygon(0) + 0.5, [[0, 0], [1, 0], [1, 1], [0, 1]],
+                               atol=1e-13)
+    kept = np.array([[0, 0], [1, 0], [1.0 + 1e-9, 0.5], [1, 1], [0, 1]])  # bulges by 1e-9
+    assert bodies_from_polygons([kept], [[0, 0]]).vertex_offsets[-1] == 5
+
+
+def test_non_convex_or_clockwise_polygons_are_refused():
+    dart = np.array([[0, 0], [2, 1], [0, 2], [0.5, 1]])
+    for shape in (dart, regular_polygon(5, 1.0)[::-1]):
+        with pytest.raises(GeometryError, match="not convex"):
+            bodies_from_polygons([shape], [[0, 0]])

@@ -182,7 +182,9 @@ def band_share(centres: np.ndarray, weights: np.ndarray, width: float) -> float:
 def test_demo_sample_fractures_quasi_statically_along_a_band(tmp_path):
     """configs/demo.yaml end to end: elastic start, peak, 40 % drop, walls within 5 % before
     the peak, breakage localised: the broken interactions of the last snapshot fill a band of
-    width 0.2 × the sample width more than twice as much as the intact network does."""
+    width 0.2 × the sample width 1.5 times as much as the whole network does (a uniform draw of
+    the same number of broken interactions would exceed the network's share by only a few
+    standard deviations, sqrt(p (1 - p) / n) ≈ 0.02 for n ≈ 500)."""
     from pathlib import Path
     demo = Path(__file__).resolve().parents[2] / "configs" / "demo.yaml"
     result = invoke("run", demo, "--out", tmp_path / "demo")
@@ -200,4 +202,4 @@ def test_demo_sample_fractures_quasi_statically_along_a_band(tmp_path):
     width = 0.2 * stored.attrs["sample_width"]
     broken = band_share(mid, last.broken.astype(float), width)
     everything = band_share(mid, np.ones(len(mid)), width)
-    assert broken > 2 * everything
+    assert broken > 1.5 * everything

@@ -68,6 +68,18 @@ def test_fit_window_keeps_only_pre_peak_records_between_the_shares():
     assert np.any(after & (stress > LOW_SHARE * peak) & (stress < HIGH_SHARE * peak))
 
 
+def test_fit_window_ignores_reloading_after_an_early_drop():
+    """A crack before the peak drops the stress into the window again: only the first branch
+    is fitted, so E_M stays the initial slope."""
+    strain = np.linspace(0.0, 0.01, 201)
+    stress = 2.0 * strain
+    drop = strain > 0.004  # at 80 % of the way up to the peak, falls back to 0.3 of it
+    stress[drop] = 0.3 * 0.008 + 1.0 * (strain[drop] - 0.004)
+    fit = fit_young_modulus(strain, stress)
+    assert fit.slope == pytest.approx(2.0, rel=1e-9)
+    assert fit.strain_max < 0.004
+
+
 def test_fit_of_an_exact_line_has_unit_r2_and_its_range():
     strain = np.linspace(0.0, 0.01, 101)
     stress = np.where(strain <= 0.008, 0.5 * strain + 1e-4, 0.0)

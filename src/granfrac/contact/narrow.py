@@ -5,7 +5,8 @@ Every kernel writes into caller-owned buffers and returns the number of contact 
 grain). Point ``k`` has a signed ``gap[k]`` (negative when overlapping), a world contact
 point ``point[k]`` midway between the two surfaces, and an int64 ``feature[k]`` that stays the
 same while the same features touch, for warm starting. Only points with ``gap <= alert`` are
-reported. Polygons are world-frame vertex arrays, counter-clockwise, at most ``MAX_VERTICES``.
+reported. Polygons are world-frame vertex arrays, counter-clockwise and strictly convex (no
+collinear vertices: ``bodies_from_shapes`` drops them), with at most ``MAX_VERTICES``.
 
 Feature ids of polygon pairs name one vertex of each polygon, ``id = 64 · vertex_of_A +
 vertex_of_B`` (< 4096), in the manner of Box2D v3: a point clipped from an incident edge is named
@@ -106,15 +107,19 @@ def _closest_vertices(va, vb):
 
 
 @njit(cache=True, inline="always")
-def _in_normal_cone(v, i, wx, wy):
-    """True if the direction w lies in the normal cone of the polygon at vertex i:
-    w · (v_{i−1} − v_i) <= 0 and w · (v_{i+1} − v_i) <= 0."""
+def _inside_normal_cone(v, i, wx, wy):
+    """True if the direction w points into the normal cone of the polygon at vertex i, more
+    than TIE_REL rad away from its sides: w · (v_k − v_i) < −TIE_REL |w| |v_k − v_i| for both
+    neighbours k (on a side, w is normal to an edge and the closest features include a face)."""
     n = v.shape[0]
-    p = i - 1 if i > 0 else n - 1
-    q = i + 1 if i + 1 < n else 0
-    back = wx * (v[p, 0] - v[i, 0]) + wy * (v[p, 1] - v[i, 1])
-    ahead = wx * (v[q, 0] - v[i, 0]) + wy * (v[q, 1] - v[i, 1])
-    return back <= 0.0 and ahead <= 0.0
+    w2 = wx * wx + wy * wy
+    for k in (i - 1 if i > 0 else n - 1, i + 1 if i + 1 < n else 0):
+        ex = v[k, 0] - v[i, 0]
+        ey = v[k, 1] - v[i, 1]
+        dot = wx * ex + wy * ey
+        if dot >= 0.0 or dot * dot <= TIE_REL * TIE_REL * w2 * (ex * ex + ey * ey):
+            return False
+    return True
 
 
 @njit(cache=True, inline="always")
@@ -127,8 +132,8 @@ def _clip_manifold(ref, inc, face, ref_is_b, need_support, alert, gap, normal, p
     at the support vertex of ``inc`` in the direction −n. A kept point P of the incident edge
     has gap n · (P − r_f) and contact point P − gap n / 2. ``ref_is_b`` says that ``ref`` is
     body B; the manifold normal is then −n, so that it points from A to B. With
-    ``need_support``, a face whose side planes leave out the support vertex, the deepest point,
-    is refused: returns −1.
+    ``need_support``, a face whose side planes cut off the deepest point of ``inc`` (its
+    support vertex, or an edge of the same depth) is refused: returns −1.
     """
     nr = ref.shape[0]
     ni = inc.shape[0]
@@ -174,26 +179,29 @@ def _clip_manifold(ref, inc, face, ref_is_b, need_support, alert, gap, normal, p
     # one point; below that, the edge lies wholly past a side plane.
     extent = (lam_hi - lam_lo) * (u1 - u2)
     slack = TIE_REL * length
-    if need_support:
-        u = u1 if support == i1 else u2
-        if u < -slack or u > length + slack:
-            return -1
     if extent < -slack:
-        return 0
+        return -1 if need_support else 0
     ends = 2
     if extent <= slack:
         ends = 1
         lam_lo = 0.5 * (lam_lo + lam_hi)
+    # Separations are linear along the edge; the clipped part must keep the deepest one.
+    sep1 = nx * (inc[i1, 0] - ref[face, 0]) + ny * (inc[i1, 1] - ref[face, 1])
+    sep2 = nx * (inc[i2, 0] - ref[face, 0]) + ny * (inc[i2, 1] - ref[face, 1])
+    deepest = lowest - (nx * ref[face, 0] + ny * ref[face, 1])
+    kept = min(sep1 + lam_lo * (sep2 - sep1), sep1 + lam_hi * (sep2 - sep1))
+    if need_support and kept > deepest + slack:
+        return -1
     # Each end of the clipped edge is named by the reference vertex and the incident vertex at
     # that end of the overlap: the λ_lo end lies towards r_f1 and v1.
     count = 0
     for end in range(ends):
         lam = lam_lo if end == 0 else lam_hi
-        px = inc[i1, 0] + lam * (inc[i2, 0] - inc[i1, 0])
-        py = inc[i1, 1] + lam * (inc[i2, 1] - inc[i1, 1])
-        sep = nx * (px - ref[face, 0]) + ny * (py - ref[face, 1])
+        sep = sep1 + lam * (sep2 - sep1)
         if sep > alert:
             continue
+        px = inc[i1, 0] + lam * (inc[i2, 0] - inc[i1, 0])
+        py = inc[i1, 1] + lam * (inc[i2, 1] - inc[i1, 1])
         ref_vertex = f1 if end == 0 else face
         inc_vertex = i1 if end == 0 else i2
         gap[count] = sep
@@ -226,13 +234,14 @@ def collide_polygons(va, vb, alert, gap, normal, point, feature):
     normal (2,), point (2, 2), feature (2,) int64 are outputs. Returns the number of points.
 
     Separating-axis test over the faces of both polygons: s = max face separation. As the
-    distance d >= s, s > alert means no contact. When the polygons overlap (s <= 0) or the
-    closest features include a face (s = d), the face reaching s is the reference face (A's
-    unless B's is better by the tie tolerances, and the earliest of a polygon's tied faces; the
-    strictly best face if that one leaves the deepest incident vertex out), and the manifold is
-    the incident edge clipped to it (its smallest gap is then s = d when separated). Otherwise the closest features are
-    two vertices a_i, b_j (b_j − a_i lies in both normal cones), and the manifold is one point
-    with gap = d = |b_j − a_i| and the normal along b_j − a_i.
+    distance d >= s, s > alert means no contact. When separated (s > 0), if the direction from
+    the closest vertex a_i of A to the closest vertex b_j of B lies inside both normal cones,
+    these vertices are the closest features: one point, gap = d = |b_j − a_i|, the normal
+    along b_j − a_i. Otherwise (overlap, or a face among the closest features, s = d) a face
+    reaching s is the reference face: A's unless B's is better by the tie tolerances, the
+    earliest of a polygon's tied faces, or the strictly best face if that one cuts off the
+    deepest incident point; the manifold is the incident edge clipped to it (its smallest gap
+    is s, = d when separated).
     """
     sa, fa, fa_kept, ha = _max_face_separation(va, vb, alert)
     if sa > alert:
@@ -247,7 +256,7 @@ def collide_polygons(va, vb, alert, gap, normal, point, feature):
         d = math.sqrt(d2)
         wx = vb[j, 0] - va[i, 0]
         wy = vb[j, 1] - va[i, 1]
-        if s < d - tol and _in_normal_cone(va, i, wx, wy) and _in_normal_cone(vb, j, -wx, -wy):
+        if _inside_normal_cone(va, i, wx, wy) and _inside_normal_cone(vb, j, -wx, -wy):
             if d > alert:
                 return 0
             normal[0] = wx / d

@@ -7,9 +7,7 @@ import shapely
 from shapely.geometry import Polygon
 from shapely.geometry.polygon import orient
 
-# Vertices closer than this, or nearer than this to the line through their neighbours, relative
-# to the polygon's size, are merged: clipping must not leave slivers of edges for the narrow phase.
-DEGENERATE_TOL = 1e-12
+from granfrac.geometry.polygon import DEGENERATE_TOL, drop_degenerate_vertices
 
 
 def clip_to_band(vertices: np.ndarray, y_min: float, y_max: float) -> np.ndarray | None:
@@ -33,32 +31,9 @@ def clip_to_band(vertices: np.ndarray, y_min: float, y_max: float) -> np.ndarray
         return None
     ring = np.asarray(orient(cut, 1.0).exterior.coords, dtype=np.float64)[:-1]
     size = max(x_hi - x_lo, hi - lo)
-    ring = _drop_degenerate_vertices(ring, DEGENERATE_TOL * size)
+    ring = drop_degenerate_vertices(ring, DEGENERATE_TOL * size)
     if ring is None:
         return None
     for y in (y_min, y_max):
         ring[np.abs(ring[:, 1] - y) <= DEGENERATE_TOL * size, 1] = y
     return ring
-
-
-def _drop_degenerate_vertices(ring: np.ndarray, tol: float) -> np.ndarray | None:
-    """Remove, one at a time, any vertex within ``tol`` of the line through its two neighbours
-    (a repeated vertex is the extreme case). ``None`` if fewer than 3 vertices remain."""
-    ring = list(ring)
-    while len(ring) >= 3:
-        flat = [k for k in range(len(ring))
-                if _height(ring[k - 1], ring[k], ring[(k + 1) % len(ring)]) <= tol]
-        if not flat:
-            return np.array(ring)
-        del ring[flat[0]]
-    return None
-
-
-def _height(prev: np.ndarray, here: np.ndarray, nxt: np.ndarray) -> float:
-    """Distance from ``here`` to the line through ``prev`` and ``nxt`` (to ``prev`` if they
-    coincide)."""
-    chord, offset = nxt - prev, here - prev
-    length = np.hypot(*chord)
-    if length == 0.0:
-        return float(np.hypot(*offset))
-    return float(abs(chord[0] * offset[1] - chord[1] * offset[0]) / length)

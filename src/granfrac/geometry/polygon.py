@@ -16,6 +16,9 @@ from granfrac.state import DISC, POLYGON, Bodies
 
 # Most vertices a polygon may have: the narrow phase packs two vertex indices in 12 bits.
 MAX_VERTICES = 64
+# A vertex nearer than this, relative to the polygon's size, to the line through its neighbours
+# (or to a neighbour) is dropped: the narrow phase needs strictly convex polygons.
+DEGENERATE_TOL = 1e-12
 
 
 def polygon_properties(vertices: np.ndarray,
@@ -62,6 +65,29 @@ def regular_polygon(n_vertices: int, circumradius: float, angle: float = 0.0) ->
     return circumradius * np.column_stack([np.cos(theta), np.sin(theta)])
 
 
+def drop_degenerate_vertices(vertices: np.ndarray, tol: float) -> np.ndarray | None:
+    """Remove, one at a time, any vertex within ``tol`` of the line through its two neighbours
+    (a repeated vertex is the extreme case). ``None`` if fewer than 3 vertices remain."""
+    ring = list(np.asarray(vertices, dtype=np.float64))
+    while len(ring) >= 3:
+        flat = [k for k in range(len(ring))
+                if _height(ring[k - 1], ring[k], ring[(k + 1) % len(ring)]) <= tol]
+        if not flat:
+            return np.array(ring)
+        del ring[flat[0]]
+    return None
+
+
+def _height(prev: np.ndarray, here: np.ndarray, nxt: np.ndarray) -> float:
+    """Distance from ``here`` to the line through ``prev`` and ``nxt`` (to ``prev`` if they
+    coincide)."""
+    chord, offset = nxt - prev, here - prev
+    length = np.hypot(*chord)
+    if length == 0.0:
+        return float(np.hypot(*offset))
+    return float(abs(chord[0] * offset[1] - chord[1] * offset[0]) / length)
+
+
 def equivalent_radius(area):
     """Radius of the disc of the same area, sqrt(area / π) (scalar or array)."""
     return np.sqrt(np.asarray(area, dtype=np.float64) / np.pi)
@@ -76,9 +102,11 @@ def bodies_from_polygons(polygons: Sequence[np.ndarray], center: np.ndarray,
                          angle=0.0, density: float = 1.0) -> Bodies:
     """Polygonal grains at rest.
 
-    ``polygons`` are counter-clockwise vertex arrays in any frame; each is re-centred on its
-    centroid to become its body frame. ``center`` (N, 2) is where each centroid is placed in the
-    world and ``angle`` (scalar or (N,)) the rotation of each body frame.
+    ``polygons`` are convex, counter-clockwise vertex arrays in any frame; each loses its
+    (nearly) collinear or repeated vertices and is re-centred on its centroid to become its body
+    frame. ``center`` (N, 2) is where each centroid is placed in the world and ``angle`` (scalar
+    or (N,)) the rotation of each body frame. A polygon that is not convex, or has fewer than 3
+    or more than MAX_VERTICES vertices left, raises ``GeometryError``.
     """
     return bodies_from_shapes(list(polygons), center, angle, density)
 
@@ -109,10 +137,7 @@ def bodies_from_shapes(shapes: Sequence[np.ndarray | float], center: np.ndarray,
             area[i], inertia[i] = disc_properties(float(shape), density)
             radius_bound[i] = float(shape)
             continue
-        vertices = np.asarray(shape, dtype=np.float64)
-        if not 3 <= len(vertices) <= MAX_VERTICES:
-            raise GeometryError(
-                f"polygon {i} has {len(vertices)} vertices, allowed 3..{MAX_VERTICES}")
+        vertices = _clean_polygon(i, shape)
         kind[i] = POLYGON
         area[i], centroid, inertia[i] = polygon_properties(vertices, density)
         body_frame = vertices - centroid
@@ -127,3 +152,25 @@ def bodies_from_shapes(shapes: Sequence[np.ndarray | float], center: np.ndarray,
         radius_bound=radius_bound, vertex_offsets=offsets,
         vertices=np.concatenate(local) if local else np.zeros((0, 2)),
     )
+
+
+
+def _clean_polygon(i: int, shape) -> np.ndarray:
+    """Polygon ``i`` without degenerate vertices, checked convex and of an allowed size."""
+    vertices = np.asarray(shape, dtype=np.float64).reshape(-1, 2)
+    size = np.ptp(vertices, axis=0).max() if len(vertices) else 0.0
+    clean = drop_degenerate_vertices(vertices, DEGENERATE_TOL * size)
+    count = 0 if clean is None else len(clean)
+    if not 3 <= count <= MAX_VERTICES:
+        raise GeometryError(f"polygon {i} has {count} distinct, non-collinear vertices, "
+                            f"allowed 3..{MAX_VERTICES}")
+    if not _turns_left(clean):
+        raise GeometryError(f"polygon {i} is not convex with counter-clockwise vertices")
+    return clean
+
+
+def _turns_left(vertices: np.ndarray) -> bool:
+    """True if the boundary turns left at every vertex: (p_k − p_{k−1}) × (p_{k+1} − p_k) > 0."""
+    edge = np.roll(vertices, -1, axis=0) - vertices
+    before = np.roll(edge, 1, axis=0)
+    return bool(np.all(before[:, 0] * edge[:, 1] - before[:, 1] * edge[:, 0] > 0.0))

@@ -27,8 +27,9 @@ HIGH_SHARE = 0.50
 MIN_POINTS = 3
 
 RULE = (
-    f"least-squares line with free intercept through the records before the peak whose stress "
-    f"is between {LOW_SHARE:.0%} and {HIGH_SHARE:.0%} of the peak stress"
+    f"least-squares line with free intercept through the records of the first loading branch "
+    f"(before the stress first exceeds {HIGH_SHARE:.0%} of the peak) whose stress is at least "
+    f"{LOW_SHARE:.0%} of the peak stress"
 )
 
 
@@ -61,17 +62,19 @@ class ModulusFit:
 
 
 def fit_window(stress: np.ndarray) -> np.ndarray:
-    """Mask of the records the rule fits on: before the peak, stress within the share window.
+    """Mask of the records the rule fits on: the first loading branch, up to the first record
+    above HIGH_SHARE of the peak, with stress at least LOW_SHARE of the peak. A drop before the
+    peak (a first crack, then reloading) therefore never brings later records into the fit.
 
     stress : (R,) axial stress per record, compression positive.
     """
     stress = np.asarray(stress, dtype=np.float64)
     if stress.size == 0:
         return np.zeros(0, dtype=bool)
-    i_peak = int(np.argmax(stress))
-    peak = stress[i_peak]
-    before = np.arange(stress.size) < i_peak
-    return before & (stress >= LOW_SHARE * peak) & (stress <= HIGH_SHARE * peak)
+    peak = stress.max()
+    end = int(np.argmax(stress > HIGH_SHARE * peak))
+    first_branch = np.arange(stress.size) < end
+    return first_branch & (stress >= LOW_SHARE * peak)
 
 
 def fit_young_modulus(strain: np.ndarray, stress: np.ndarray) -> ModulusFit:

@@ -19,8 +19,9 @@ import numpy as np
 
 from granfrac.cohesion.stability import highest_frequency, largest_stable_h_omega
 from granfrac.config import Config, config_from_yaml_text
-from granfrac.errors import CheckpointError, ConfigError
+from granfrac.errors import CheckpointError, ConfigError, InputFileError
 from granfrac.io.bonds import read_bonds
+from granfrac.io.hdf5 import file_sha256
 from granfrac.io.load import SERIES, Snapshot, read_load, write_load
 from granfrac.io.pack import read_pack
 from granfrac.nscd.engine import ENERGY_TERMS, Engine, StepStats, step_parameters
@@ -32,6 +33,17 @@ from granfrac.state import WALL_BOTTOM, WALL_TOP
 
 
 logger = logging.getLogger(__name__)
+
+
+def warn_loose_tolerance(config: Config) -> None:
+    """The sweep's stop test is relative to the whole impulse, so a tolerance above the loading
+    speed stops before the step's small increment is solved and the sample comes out too soft
+    (docs/accuracy.md: E_M 7% low at tol = 3 V, 25% at 10 V)."""
+    if config.solver.tol > config.loading.velocity:
+        logger.warning(
+            f"solver.tol = {config.solver.tol:g} exceeds loading.velocity = "
+            f"{config.loading.velocity:g}: the stiffness will come out low "
+            f"(docs/accuracy.md); use solver.tol <= loading.velocity")
 
 
 def check_explicit_stability(config: Config, engine: Engine) -> None:
@@ -178,8 +190,13 @@ def run(run_dir: Path, progress: Progress, resume: bool = False) -> Path:
     if not bonds_path.exists():
         bond_stage.run(run_dir, progress)
     bonded = read_bonds(bonds_path)
-    pack = read_pack(run_dir / "pack.h5")
+    pack_path = run_dir / "pack.h5"
+    if bonded.parent_sha256 and bonded.parent_sha256 != file_sha256(pack_path):
+        raise InputFileError(f"{bonds_path} was made from another pack.h5 than {pack_path}; "
+                             f"run `granfrac bond {run_dir}` again")
+    pack = read_pack(pack_path)
     config = config_from_yaml_text(bonded.config_yaml, source=str(bonds_path))
+    warn_loose_tolerance(config)
     params = step_parameters(config, track_energy=True,
                              implicit_bonds=config.cohesion.integration == "implicit")
     engine = Engine(pack.bodies, bonded.walls, params, bonded.bonds)
