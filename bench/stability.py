@@ -15,7 +15,9 @@ bond and load through the stage functions and reports:
   first line of the message.
 
 Prints the markdown tables and writes them, with what each outcome means for a user, to
-docs/stability.md. The whole bench takes about a quarter of an hour.
+docs/stability.md. The whole bench takes about a quarter of an hour. The shared packing is kept
+in bench/out/stability/shared and made again only when the base config changes: delete that
+folder after a change to the pack stage.
 
     .venv/bin/python bench/stability.py [--n 150] [--only NAME ...] [--no-doc]
 """
@@ -363,24 +365,24 @@ run going wrong: non-finite velocities or residual (NaN or inf), kinetic energy 
 `guards.max_kinetic_energy` (runaway), and interpenetration deeper than `guards.max_overlap`.
 A guard that trips stops the run with exit code 1 and one line naming the step and the cause
 (the rows `explicit_below_named_step` and `phi_0.84` below show two). Nothing is written at
-that point: load.h5 stays
-the one of the last checkpoint (`loading.checkpoint_every`), with status `running`. Once the
-cause is removed (a bound restored, a smaller `time.dt`...), `granfrac load RUN_DIR --resume`
-continues from that checkpoint and ends with the same series as a run never interrupted.
-Steps that stop at `solver.max_iter` before reaching `solver.tol` are not an error: they are
-counted (`non_converged_steps` in load.h5 and summary.json), and the load stage ends with a
-`warning:` line when they exceed `guards.max_nonconverged_share` of the steps.
+that point: load.h5 stays the one of the last checkpoint (`loading.checkpoint_every`), with
+status `running`. Once the cause is removed (a bound restored, a smaller `time.dt`...),
+`granfrac load RUN_DIR --resume` continues from that checkpoint and ends with the same series
+as a run never interrupted. Steps that stop at `solver.max_iter` before reaching `solver.tol`
+are not an error: they are counted (`non_converged_steps` in load.h5 and summary.json), and the
+load stage ends with a `warning:` line when they exceed `guards.max_nonconverged_share` of the
+steps.
 
 ## Reading the tables
 
 Columns: peak σ and ε at peak, the axial stress (mean of the two walls, in the units of the
 shared sample, whose paste has E = 1: divide by 10⁴ on the rows with `cohesion.E=1e4`) and the
-strain at its peak; broken at end, the share of
-cohesive interactions broken when the test stopped; max E_k / grain, the largest kinetic energy
-per grain over the records (the runaway guard is at `guards.max_kinetic_energy` = 1); mismatch,
-the largest |σ_top − σ_bottom| / σ before the peak (DESIGN §5; a quasi-static test keeps it to a
-few per cent); sweeps / step, the mean Gauss–Seidel sweeps; non-conv. steps, the steps that hit
-`solver.max_iter` before `solver.tol`. The load stage warns (last column) when they exceed
+strain at its peak; broken at end, the share of cohesive interactions broken when the test
+stopped; max E_k / grain, the largest kinetic energy per grain over the records (the runaway
+guard is at `guards.max_kinetic_energy` = 1); mismatch, the largest |σ_top − σ_bottom| / σ
+before the peak (DESIGN §5; a quasi-static test keeps it to a few per cent); sweeps / step, the
+mean Gauss–Seidel sweeps; non-conv. steps, the steps that hit `solver.max_iter` before
+`solver.tol`. The load stage warns (last column) when they exceed
 `guards.max_nonconverged_share` of the steps.
 
 ## Outcomes

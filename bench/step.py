@@ -6,7 +6,7 @@ walls, and settled under gravity for a few hundred steps before the timed steps.
 ms per step, its detection and solver shares, NLGS sweeps per step, interactions and ns per
 interaction update (solver time / (sweeps × interactions)).
 
-    .venv/bin/python bench/step.py [--steps 200] [--sizes 1000 5000 20000]
+    .venv/bin/python bench/step.py [--steps 200] [--settle 300] [--sizes 1000 5000 20000]
 """
 
 from __future__ import annotations
@@ -68,10 +68,10 @@ class Timer:
         return out
 
 
-def measure(bodies, walls, steps: int) -> dict:
+def measure(bodies, walls, steps: int, settle: int) -> dict:
     params = StepParameters(dt=0.1, gravity=(0.0, -1e-3), tol=1e-4, max_iter=1000)
     engine = Engine(bodies, walls, params)
-    for _ in range(300):  # settle the tiles onto each other
+    for _ in range(settle):  # settle the tiles onto each other
         engine.step()
     solve = Timer(engine_module.solve_interactions)
     detect = Timer(engine_module.detect_contacts)
@@ -97,6 +97,7 @@ def measure(bodies, walls, steps: int) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=200)
+    parser.add_argument("--settle", type=int, default=300, help="untimed steps first")
     parser.add_argument("--sizes", type=int, nargs="+", default=[1000, 5000, 20000])
     args = parser.parse_args()
     stored = base_pile()
@@ -105,7 +106,7 @@ def main() -> None:
           f"{'ns/update':>9} {'rebuilds':>8}")
     for n in args.sizes:
         bodies, walls = tiled(stored, *tiles[n])
-        r = measure(bodies, walls, args.steps)
+        r = measure(bodies, walls, args.steps, args.settle)
         print(f"{r['n']:>6} {r['ms_step']:>8.2f} {r['ms_detect']:>7.2f} {r['ms_solve']:>7.2f} "
               f"{r['sweeps']:>7.1f} {r['contacts']:>9} {r['ns_update']:>9.1f} {r['rebuilds']:>8}")
 
