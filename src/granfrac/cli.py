@@ -198,14 +198,17 @@ def _run(call) -> None:
 
 
 def _show_warnings() -> None:
-    """Stages warn through the ``granfrac`` logger; the command line prints those lines."""
+    """Stages warn through the ``granfrac`` logger; the command line prints those lines on the
+    current command's stderr (click's, so that it follows redirection and tests)."""
     import logging
 
+    class _EchoWarnings(logging.Handler):
+        def emit(self, record: logging.LogRecord) -> None:
+            click.echo(f"warning: {record.getMessage()}", err=True)
+
     logger = logging.getLogger("granfrac")
-    if not logger.handlers:
-        handler = logging.StreamHandler(sys.stderr)
-        handler.setFormatter(logging.Formatter("warning: %(message)s"))
-        logger.addHandler(handler)
+    if not any(type(h).__name__ == "_EchoWarnings" for h in logger.handlers):
+        logger.addHandler(_EchoWarnings(level=logging.WARNING))
         logger.setLevel(logging.WARNING)
 
 

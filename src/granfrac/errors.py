@@ -41,7 +41,8 @@ class SimulationError(GranfracError):
     """The simulation failed: divergence, non-convergence beyond limits, stop never reached.
 
     ``step`` is the step at which it failed (None if not tied to one step) and ``cause`` a short
-    machine-readable reason such as ``"nan"``, ``"overlap"`` or ``"max_steps"``.
+    machine-readable reason such as ``"nan"``, ``"overlap"`` or ``"max_steps"``; ``reason`` is
+    the message without the step.
     """
 
     exit_code = 1
@@ -49,4 +50,5 @@ class SimulationError(GranfracError):
     def __init__(self, message: str, *, step: int | None = None, cause: str = "") -> None:
         self.step = step
         self.cause = cause
+        self.reason = message
         super().__init__(message if step is None else f"step {step}: {message}")

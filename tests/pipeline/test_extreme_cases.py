@@ -106,9 +106,6 @@ def test_explicit_stiff_bonds_are_refused_with_the_time_step_they_need(packed_ru
     assert named_time_step(result.output) < 0.1
 
 
-@pytest.mark.xfail(strict=True, reason="cohesion/stability.py::highest_frequency takes one bond "
-                   "against the lightest pair, but a grain's several bonds raise ω_max about "
-                   "threefold: the named step diverges (stable below about 0.3 of it)")
 def test_explicit_stiff_bonds_run_bounded_just_below_the_named_time_step(packed_run, tmp_path):
     """200 steps at 0.9 of the named step, the bonds unbreakable at this strain (σr scaled
     with E) so that no breakage relieves them."""

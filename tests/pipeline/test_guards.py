@@ -164,9 +164,6 @@ def test_steps_stopped_at_max_iter_are_counted(few_sweeps):
     assert summary["solver"]["non_converged_steps"] == stopped
 
 
-@pytest.mark.xfail(strict=True, reason="cli.py::_show_warnings binds its handler to the "
-                   "sys.stderr of the first command run in the process: later in-process "
-                   "commands (CliRunner) lose their warnings")
 def test_too_many_unconverged_steps_end_with_a_warning(few_sweeps):
     warnings = [line for line in few_sweeps.output.splitlines() if line.startswith("warning:")]
     assert len(warnings) == 1

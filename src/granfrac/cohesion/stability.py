@@ -42,13 +42,22 @@ def largest_stable_h_omega(zeta: float, theta: float) -> float:
 
 
 def highest_frequency(bonds: BondSet, mass: np.ndarray, inertia: np.ndarray) -> float:
-    """ω_max of the network, from its stiffest interaction against the lightest pair: the larger
-    of sqrt(k_max / m*_min) (stretch) and sqrt(k_max R_max² / I*_min) (rotation), with m* and I*
-    the reduced mass and inertia of a bonded pair and R the lever of a cohesion point."""
+    """An upper bound of ω_max, the highest frequency of the whole bond network.
+
+    Gershgorin's theorem on M⁻¹ K: every eigenvalue is below the largest row sum of |M⁻¹ K|.
+    An interaction b of stiffness k_b = max(kn, kt) with lever r_b (its cohesion point's
+    distance from the centre) gives the rows of its grain i at most
+    2 k_b (1 / m_i + r_b² / I_i) (itself and the other grain, translation and rotation), so
+    ω_max² <= max over grains of Σ_b 2 k_b (1 / m_i + r_b² / I_i).
+    """
     if bonds.n == 0:
         return 0.0
-    k = np.maximum(bonds.kn, bonds.kt).max()
-    m_red = (mass[bonds.i] * mass[bonds.j] / (mass[bonds.i] + mass[bonds.j])).min()
-    i_red = (inertia[bonds.i] * inertia[bonds.j] / (inertia[bonds.i] + inertia[bonds.j])).min()
-    lever2 = max(np.sum(bonds.point_i**2, axis=1).max(), np.sum(bonds.point_j**2, axis=1).max())
-    return float(max(np.sqrt(k / m_red), np.sqrt(k * lever2 / i_red)))
+    intact = ~bonds.broken
+    k = np.maximum(bonds.kn, bonds.kt)[intact]
+    rows = np.zeros(mass.shape[0])
+    for body, point in ((bonds.i, bonds.point_i), (bonds.j, bonds.point_j)):
+        b = body[intact]
+        lever2 = np.sum(point[intact] ** 2, axis=1)
+        rows += np.bincount(b, weights=2.0 * k * (1.0 / mass[b] + lever2 / inertia[b]),
+                            minlength=mass.shape[0])
+    return float(np.sqrt(rows.max()))

@@ -100,9 +100,30 @@ def compact(bodies: Bodies, walls: Walls, config: Config, final_width: float,
     engine = Engine(bodies, walls, params)
     if c.rotation == "locked":
         engine.lock_rotations()
+    state = dict(phi=grain_area / (width * height))
+    try:
+        stats = _compact(engine, config, grain_area, target, vx, vy, duration, rng, progress,
+                         state)
+    except SimulationError as err:
+        if err.cause == "max_steps":
+            raise
+        raise SimulationError(f"compaction jammed at φ = {state['phi']:.4f} before reaching "
+                              f"{c.target_solid_fraction:g}: {err.reason}", step=err.step,
+                              cause=err.cause) from err
+    bodies = engine.bodies()
+    bodies.velocity[:] = 0.0
+    bodies.omega[:] = 0.0
+    return bodies, engine.walls(), stats
+
+
+def _compact(engine: Engine, config: Config, grain_area: float, target: float, vx: float,
+             vy: float, duration: float, rng: np.random.Generator, progress: Progress,
+             state: dict) -> dict:
+    """The moves, mixing cycles and relaxation of ``compact``; ``state["phi"]`` follows φ."""
+    c = config.compaction
     n_moves = int(np.ceil(duration / config.time.dt))
     cycles, largest_overlap = 0, 0.0
-    phi = grain_area / (width * height)
+    phi = state["phi"]
     for move in range(n_moves):
         if engine.step_count >= c.max_steps:
             raise SimulationError(
@@ -116,15 +137,10 @@ def compact(bodies: Bodies, walls: Walls, config: Config, final_width: float,
         share = min(1.0, duration / config.time.dt - move)
         _move_walls(engine, vx * share, vy * share)
         stats = engine.step()
-        try:
-            check_step(engine, stats, config.guards, "compaction")
-        except SimulationError as err:
-            raise SimulationError(f"compaction jammed at φ = {phi:.4f} before reaching "
-                                  f"{c.target_solid_fraction:g}: {err}", step=engine.step_count,
-                                  cause=err.cause) from err
+        check_step(engine, stats, config.guards, "compaction")
         largest_overlap = max(largest_overlap, -stats.min_gap)
         width, height = engine.box_size()
-        phi = grain_area / (width * height)
+        phi = state["phi"] = grain_area / (width * height)
         if move % 200 == 0:
             progress("compaction", phi, target, phi=phi, steps=engine.step_count,
                      iters=stats.iterations, overlap=max(-stats.min_gap, 0.0))
@@ -137,13 +153,8 @@ def compact(bodies: Bodies, walls: Walls, config: Config, final_width: float,
         cycles += 1
     remaining_overlap = relax_overlaps(engine, config)
     progress("compaction", phi, target, phi=phi, steps=engine.step_count)
-    bodies = engine.bodies()
-    bodies.velocity[:] = 0.0
-    bodies.omega[:] = 0.0
-    walls = engine.walls()
-    stats = dict(compaction_steps=engine.step_count, mixing_cycles=cycles,
-                 compaction_max_overlap=largest_overlap, final_overlap=remaining_overlap)
-    return bodies, walls, stats
+    return dict(compaction_steps=engine.step_count, mixing_cycles=cycles,
+                compaction_max_overlap=largest_overlap, final_overlap=remaining_overlap)
 
 
 def relax_overlaps(engine: Engine, config: Config) -> float:

@@ -46,20 +46,27 @@ def warn_loose_tolerance(config: Config) -> None:
             f"(docs/accuracy.md); use solver.tol <= loading.velocity")
 
 
+# The explicit bonds meet the rigid contacts and the walls, which the network bound of
+# cohesion.stability leaves out: runs at 0.9 of the unfactored step still diverged, so only this
+# share of it is allowed (docs/stability.md).
+EXPLICIT_SAFETY = 0.5
+
+
 def check_explicit_stability(config: Config, engine: Engine) -> None:
     """Refuse (ConfigError) an explicit-bond run whose time step exceeds its stability limit."""
     if config.cohesion.integration != "explicit":
         return
     omega = highest_frequency(engine.bonds, engine.mass, engine.inertia)
-    limit = largest_stable_h_omega(config.cohesion.damping_ratio, config.solver.theta)
+    limit = EXPLICIT_SAFETY * largest_stable_h_omega(config.cohesion.damping_ratio,
+                                                     config.solver.theta)
     h = config.time.dt
     if h * omega > limit:
         raise ConfigError(
             f"cohesion.integration = 'explicit' is unstable here: h ω_max = {h * omega:.3g} "
             f"(time.dt = {h:g}, ω_max = {omega:.3g}) exceeds the limit {limit:.3g} of the "
             f"explicit scheme (damping ratio {config.cohesion.damping_ratio:g}, θ = "
-            f"{config.solver.theta:g}); use time.dt <= {limit / omega:.3g} or "
-            f"cohesion.integration = 'implicit'")
+            f"{config.solver.theta:g}, safety factor {EXPLICIT_SAFETY:g}); use time.dt <= "
+            f"{limit / omega:.3g} or cohesion.integration = 'implicit'")
 
 
 @dataclass
