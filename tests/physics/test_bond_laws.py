@@ -49,7 +49,7 @@ def test_normal_force_and_tensile_breakage():
     broke_at = None
     for n in range(1, 2000):
         delta_start = b.delta[:, 0].copy()
-        stats = e.step()
+        e.step()
         for k in range(2):
             if not b.broken[k] or broke_at is None:
                 expected = -H * kn * delta_start[k] - H * (H * THETA * kn + cn) * V

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import invoke
+from conftest import invoke, with_config
 from granfrac.io.bonds import read_bonds
 from granfrac.io.load import read_load
 from granfrac.io.pack import read_pack
@@ -17,7 +17,6 @@ from granfrac.nscd import engine as engine_module
 from granfrac.report.summary import summarize
 from granfrac.stages import load as load_stage
 from granfrac.stages.guards import check_step
-from test_extreme_cases import with_config
 
 CHECKPOINT_EVERY = 200
 # A fast, short test of the tiny sample (it fails within about 800 steps), with checkpoints.

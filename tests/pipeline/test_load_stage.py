@@ -6,10 +6,9 @@ import shutil
 import numpy as np
 import pytest
 
-from conftest import invoke, write_config
+from conftest import few_grains, invoke, with_config, write_config
 from granfrac.io.bonds import read_bonds
 from granfrac.io.load import read_load
-from granfrac.io.pack import read_pack, write_pack
 from granfrac.progress import null_progress
 from granfrac.stages import load as load_stage
 
@@ -78,7 +77,6 @@ def test_resume_continues_a_killed_run_to_the_same_series(loaded_run, tmp_path):
     run.mkdir()
     for name in ("pack.h5", "bonds.h5"):
         shutil.copy(loaded_run / name, run / name)
-    checkpoint_every = read_bonds(run / "bonds.h5")
     reference = read_load(loaded_run / "load.h5")
     every = 1000  # the fixture config's checkpoint_every
 
@@ -90,7 +88,6 @@ def test_resume_continues_a_killed_run_to_the_same_series(loaded_run, tmp_path):
         load_stage.run(run, kill_after_checkpoint)
     killed = read_load(run / "load.h5")
     assert killed.attrs["status"] == "running" and killed.checkpoint_step == every
-    assert checkpoint_every is not None
     result = invoke("load", run, "--resume")
     assert result.exit_code == 0, result.output
     resumed = read_load(run / "load.h5")
@@ -111,23 +108,8 @@ def test_resume_without_a_checkpoint_is_refused(packed_run, tmp_path):
     assert "resume" in result.output
 
 
-def _pack_with(packed_run, tmp_path, keep, centers=None):
-    """A copy of the tiny packing reduced to the grains ``keep`` (and moved to ``centers``)."""
-    stored = read_pack(packed_run / "pack.h5")
-    b = stored.bodies
-    shapes = [b.polygon(i) for i in keep]
-    from granfrac.geometry.polygon import bodies_from_shapes
-    bodies = bodies_from_shapes(shapes, b.center[keep] if centers is None else centers,
-                                b.angle[keep])
-    run = tmp_path / "few"
-    run.mkdir()
-    write_pack(run / "pack.h5", bodies, stored.walls, stored.config_yaml, stored.seed,
-               dict(stored.attrs, n_particles=bodies.n))
-    return run
-
-
 def test_two_grains_are_refused(packed_run, tmp_path):
-    run = _pack_with(packed_run, tmp_path, [0, 1])
+    run = few_grains(packed_run, tmp_path / "few", [0, 1])
     result = invoke("bond", run)
     assert result.exit_code == 2
     assert "3" in result.output and "grain" in result.output
@@ -135,23 +117,15 @@ def test_two_grains_are_refused(packed_run, tmp_path):
 
 def test_collinear_centres_are_refused(packed_run, tmp_path):
     centers = np.array([[1.0, 1.0], [2.0, 1.0], [3.0, 1.0], [4.0, 1.0]])
-    run = _pack_with(packed_run, tmp_path, [0, 1, 2, 3], centers)
+    run = few_grains(packed_run, tmp_path / "few", [0, 1, 2, 3], centers)
     result = invoke("bond", run)
     assert result.exit_code == 2
     assert "collinear" in result.output
 
 
 def test_z_target_reduces_the_coordination(packed_run, tmp_path):
-    run = tmp_path / "z4"
-    shutil.copytree(packed_run, run)
     from granfrac.stages import bond
-    from granfrac.config import config_from_yaml_text
-    stored = read_pack(run / "pack.h5")
-    config = config_from_yaml_text(stored.config_yaml)
-    data = config.model_dump()
-    data["cohesion"]["z_target"] = 4.0
-    write_pack(run / "pack.h5", stored.bodies, stored.walls,
-               type(config).model_validate(data).to_yaml(), stored.seed, stored.attrs)
+    run = with_config(packed_run, tmp_path / "z4", {"cohesion": {"z_target": 4.0}})
     bond.run(run, null_progress)
     assert read_bonds(run / "bonds.h5").attrs["coordination"] == pytest.approx(4.0, abs=0.02)
 
