@@ -59,14 +59,16 @@ def _mix(engine: Engine, config: Config, rng: np.random.Generator) -> None:
     c = config.compaction
     nb = engine.n_bodies
     params = engine.params
-    saved = (params.restitution, params.mu_pp, params.mu_pw)
+    saved = (params.restitution, params.mu_pp, params.mu_pw, params.tol, params.max_iter)
     _move_walls(engine, 0.0, 0.0)
     engine.v[:nb, :2] = rng.normal(0.0, c.mix_velocity, (nb, 2))
+    # Shocks are solved to the full tolerance: a loose solve lets fast grains pass into overlap.
     params.restitution, params.mu_pp, params.mu_pw = 1.0, 0.0, 0.0
+    params.tol, params.max_iter = config.solver.tol, config.solver.max_iter
     for _ in range(c.mix_steps):
         stats = engine.step()
         check_step(engine, stats, config.guards, "mixing")
-    params.restitution, params.mu_pp, params.mu_pw = saved
+    params.restitution, params.mu_pp, params.mu_pw, params.tol, params.max_iter = saved
     engine.v[:nb] = 0.0
 
 

@@ -47,9 +47,9 @@ def warn_loose_tolerance(config: Config) -> None:
 
 
 # The explicit bonds meet the rigid contacts and the walls, which the network bound of
-# cohesion.stability leaves out: runs at 0.9 of the unfactored step still diverged, so only this
-# share of it is allowed (docs/stability.md).
-EXPLICIT_SAFETY = 0.5
+# cohesion.stability leaves out: runs at 0.45 of the unfactored step still diverged, at 0.3 of
+# a smaller estimate they did not, so only this share of it is allowed (docs/stability.md).
+EXPLICIT_SAFETY = 0.3
 
 
 def check_explicit_stability(config: Config, engine: Engine) -> None:
