@@ -157,14 +157,13 @@ CASES = (
          ("cohesion.E=1e4", "cohesion.integration=explicit")),
     Case("explicit_below_named_step",
          "`cohesion.E=1e4`, `cohesion.sigma_r=50`, `cohesion.integration=explicit`, "
-         "`time.dt=1e-3` (below the step the refusal names), `loading.max_strain=1e-5`", "ran",
-         "Not yet what the refusal promises: below the time step it names, explicit stiff "
-         "bonds still diverge within a few dozen steps and the runaway guard stops the run "
-         "(exit code 1, nothing wrong written). The refusal's ω_max takes one bond against the "
-         "lightest pair, while a grain with several bonds vibrates faster; on the tiny test "
-         "sample the explicit scheme is stable only below about 0.3 of the named step.",
+         "`time.dt=3e-4` (0.9 of the step the refusal names), `loading.max_strain=1e-6`", "ran",
+         "What the refusal promises: below the time step it names, explicit stiff bonds run "
+         "bounded. The named step is 0.3 of the network's Gershgorin bound, since the rigid "
+         "contacts make the explicit scheme less stable than the bonds alone (runs at 0.45 of "
+         "the bound diverged).",
          ("cohesion.E=1e4", "cohesion.sigma_r=50", "cohesion.integration=explicit",
-          "time.dt=1e-3", "loading.max_strain=1e-5")),
+          "time.dt=3e-4", "loading.max_strain=1e-6")),
     Case("dt_1", "`time.dt=1`", "ran",
          "Ten times the default step is stable and several times cheaper. The elastic slope is "
          "unchanged (within 0.2 % on the tiny test sample); the peak moves by a few per cent: "
@@ -364,7 +363,7 @@ After every step of the load stage (and of the pack stage's phases), three guard
 run going wrong: non-finite velocities or residual (NaN or inf), kinetic energy per grain above
 `guards.max_kinetic_energy` (runaway), and interpenetration deeper than `guards.max_overlap`.
 A guard that trips stops the run with exit code 1 and one line naming the step and the cause
-(the rows `explicit_below_named_step` and `phi_0.84` below show two). Nothing is written at
+(the row `phi_0.84` below shows one). Nothing is written at
 that point: load.h5 stays the one of the last checkpoint (`loading.checkpoint_every`), with
 status `running`. Once the cause is removed (a bound restored, a smaller `time.dt`...),
 `granfrac load RUN_DIR --resume` continues from that checkpoint and ends with the same series
