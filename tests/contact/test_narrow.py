@@ -11,8 +11,9 @@ from shapely.geometry import Point, Polygon
 
 from granfrac.contact.narrow import (
     FLIP_REL, TIE_REL, collide_discs, collide_polygon_disc, collide_polygons, collide_wall_disc,
-    collide_wall_polygon, world_vertices)
+    collide_wall_polygon)
 from granfrac.geometry.polygon import MAX_VERTICES, bodies_from_shapes, regular_polygon
+from granfrac.nscd.integrate import update_rotations, world_vertices
 
 PROPERTY = settings(max_examples=200, deadline=None)
 
@@ -357,8 +358,11 @@ def test_symmetric_corner_overlap_keeps_its_reference_face():
 def test_world_vertices_match_bodies():
     shapes = [regular_polygon(5, 0.5, 0.1), 0.4, np.array([[0, 0], [1.0, 0], [0, 2.0]])]
     bodies = bodies_from_shapes(shapes, [[1, 2], [3, 4], [-1, 0.5]], angle=[0.3, 0.0, 2.5])
+    q = np.column_stack([bodies.center, bodies.angle])
+    rot = np.zeros((bodies.n, 2))
+    update_rotations(q, rot)
     out = np.zeros_like(bodies.vertices)
-    world_vertices(bodies.center, bodies.angle, bodies.vertex_offsets, bodies.vertices, out)
+    world_vertices(q, rot, bodies.vertex_offsets, bodies.vertices, bodies.n, out)
     for i in (0, 2):
         lo, hi = bodies.vertex_offsets[i], bodies.vertex_offsets[i + 1]
         np.testing.assert_allclose(out[lo:hi], bodies.world_polygon(i), atol=1e-14)

@@ -33,23 +33,6 @@ TIE_REL = 1e-10
 FLIP_REL = 0.02
 
 
-@njit(cache=True)
-def world_vertices(center, angle, vertex_offsets, vertices, out):
-    """Fill ``out`` (M, 2) with the world-frame vertices of all polygons.
-
-    center (N, 2), angle (N,), vertex_offsets (N + 1,) int64, vertices (M, 2) body frames:
-    out[k] = center[i] + R(angle[i]) vertices[k] for k in vertex_offsets[i] .. [i + 1].
-    """
-    for i in range(center.shape[0]):
-        c = math.cos(angle[i])
-        s = math.sin(angle[i])
-        for k in range(vertex_offsets[i], vertex_offsets[i + 1]):
-            x = vertices[k, 0]
-            y = vertices[k, 1]
-            out[k, 0] = center[i, 0] + c * x - s * y
-            out[k, 1] = center[i, 1] + s * x + c * y
-
-
 @njit(cache=True, inline="always")
 def _max_face_separation(va, vb, stop):
     """Separating-axis test over the faces of A: returns (s, f, kept, h) with
