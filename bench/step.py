@@ -24,6 +24,7 @@ from granfrac.nscd.engine import Engine, StepParameters
 from granfrac.progress import null_progress
 from granfrac.stages import pack
 from granfrac.state import box_walls
+from timing import timed_kernels
 
 CACHE = Path(__file__).resolve().parent / "out" / "pile1000" / "pack.h5"
 
@@ -55,43 +56,25 @@ def tiled(stored, n_x: int, n_y: int):
     return bodies, box_walls(0.0, n_x * width, 0.0, n_y * height)
 
 
-class Timer:
-    """Wraps a kernel and adds up its wall time."""
-
-    def __init__(self, function):
-        self.function, self.total = function, 0.0
-
-    def __call__(self, *args):
-        start = time.perf_counter()
-        out = self.function(*args)
-        self.total += time.perf_counter() - start
-        return out
-
-
 def measure(bodies, walls, steps: int, settle: int) -> dict:
     params = StepParameters(dt=0.1, gravity=(0.0, -1e-3), tol=1e-4, max_iter=1000)
     engine = Engine(bodies, walls, params)
     for _ in range(settle):  # settle the tiles onto each other
         engine.step()
-    solve = Timer(engine_module.solve_interactions)
-    detect = Timer(engine_module.detect_contacts)
-    engine_module.solve_interactions, engine_module.detect_contacts = solve, detect
     sweeps = 0
     updates = 0
-    start = time.perf_counter()
-    try:
+    with timed_kernels(engine_module, ("solve_interactions", "detect_contacts")) as timers:
+        start = time.perf_counter()
         for _ in range(steps):
             stats = engine.step()
             sweeps += stats.iterations
             updates += stats.iterations * stats.n_contacts
-    finally:
-        engine_module.solve_interactions = solve.function
-        engine_module.detect_contacts = detect.function
     total = time.perf_counter() - start
-    return dict(n=bodies.n, ms_step=1e3 * total / steps, ms_detect=1e3 * detect.total / steps,
-                ms_solve=1e3 * solve.total / steps, sweeps=sweeps / steps,
-                contacts=stats.n_contacts, ns_update=1e9 * solve.total / max(updates, 1),
-                rebuilds=engine.broad.n_rebuilds)
+    solve = timers["solve_interactions"].total
+    return dict(n=bodies.n, ms_step=1e3 * total / steps,
+                ms_detect=1e3 * timers["detect_contacts"].total / steps,
+                ms_solve=1e3 * solve / steps, sweeps=sweeps / steps, contacts=stats.n_contacts,
+                ns_update=1e9 * solve / max(updates, 1), rebuilds=engine.broad.n_rebuilds)
 
 
 def main() -> None:

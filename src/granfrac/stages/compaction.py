@@ -144,8 +144,10 @@ def _compact(engine: Engine, config: Config, grain_area: float, target: float, v
         width, height = engine.box_size()
         phi = state["phi"] = grain_area / (width * height)
         if move % 200 == 0:
-            progress("compaction", phi, target, phi=phi, steps=engine.step_count,
-                     iters=stats.iterations, overlap=max(-stats.min_gap, 0.0))
+            # The walls move at constant speeds: the share of moves done gives a fair ETA.
+            progress("compaction", move, n_moves, phi=phi, target=target,
+                     steps=engine.step_count, iters=stats.iterations,
+                     overlap=max(-stats.min_gap, 0.0))
     _move_walls(engine, 0.0, 0.0)
     if c.mix_every:
         # A last mixing cycle at the target releases the force chains that the walls built:
@@ -154,7 +156,7 @@ def _compact(engine: Engine, config: Config, grain_area: float, target: float, v
         _mix(engine, config, rng)
         cycles += 1
     remaining_overlap = relax_overlaps(engine, config)
-    progress("compaction", phi, target, phi=phi, steps=engine.step_count)
+    progress("compaction", n_moves, n_moves, phi=phi, target=target, steps=engine.step_count)
     return dict(compaction_steps=engine.step_count, mixing_cycles=cycles,
                 compaction_max_overlap=largest_overlap, final_overlap=remaining_overlap)
 

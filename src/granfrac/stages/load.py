@@ -20,10 +20,10 @@ import numpy as np
 from granfrac.cohesion.stability import highest_frequency, largest_stable_h_omega
 from granfrac.config import Config, config_from_yaml_text
 from granfrac.errors import CheckpointError, ConfigError, InputFileError
-from granfrac.io.bonds import read_bonds
+from granfrac.io.bonds import BondsFile, read_bonds
 from granfrac.io.hdf5 import file_sha256
 from granfrac.io.load import SERIES, Snapshot, read_load, write_load
-from granfrac.io.pack import read_pack
+from granfrac.io.pack import PackFile, read_pack
 from granfrac.nscd.engine import ENERGY_TERMS, Engine, StepStats, step_parameters
 from granfrac.progress import Progress
 from granfrac.stages import bond as bond_stage
@@ -190,9 +190,20 @@ def _resume_state(path: Path, engine: Engine, test: Test) -> None:
     test.snapshots = list(stored.snapshots)
 
 
-def run(run_dir: Path, progress: Progress, resume: bool = False) -> Path:
-    """Compress the sample of ``run_dir`` until it fails; write ``run_dir/load.h5``."""
-    run_dir = Path(run_dir)
+@dataclass
+class LoadScene:
+    """The bonded sample of a run folder, ready to load: its engine and where it came from."""
+
+    engine: Engine
+    config: Config
+    pack: PackFile
+    bonded: BondsFile
+    bonds_path: Path
+
+
+def load_scene(run_dir: Path, progress: Progress) -> LoadScene:
+    """The engine of ``run_dir``'s bonded sample (bonding it first if bonds.h5 is missing),
+    with the run's step parameters and energy tracking, its walls at rest."""
     bonds_path = run_dir / "bonds.h5"
     if not bonds_path.exists():
         bond_stage.run(run_dir, progress)
@@ -203,10 +214,25 @@ def run(run_dir: Path, progress: Progress, resume: bool = False) -> Path:
                              f"run `granfrac bond {run_dir}` again")
     pack = read_pack(pack_path)
     config = config_from_yaml_text(bonded.config_yaml, source=str(bonds_path))
-    warn_loose_tolerance(config)
     params = step_parameters(config, track_energy=True,
                              implicit_bonds=config.cohesion.integration == "implicit")
     engine = Engine(pack.bodies, bonded.walls, params, bonded.bonds)
+    return LoadScene(engine, config, pack, bonded, bonds_path)
+
+
+def drive_walls(engine: Engine, velocity: float) -> None:
+    """The test's boundary conditions: top wall down at ``velocity``, bottom wall fixed."""
+    engine.set_wall_velocity(WALL_TOP, (0.0, -velocity))
+    engine.set_wall_velocity(WALL_BOTTOM, (0.0, 0.0))
+
+
+def run(run_dir: Path, progress: Progress, resume: bool = False) -> Path:
+    """Compress the sample of ``run_dir`` until it fails; write ``run_dir/load.h5``."""
+    run_dir = Path(run_dir)
+    scene = load_scene(run_dir, progress)
+    engine, config, pack, bonded = scene.engine, scene.config, scene.pack, scene.bonded
+    bonds_path = scene.bonds_path
+    warn_loose_tolerance(config)
     check_explicit_stability(config, engine)
     nb = engine.n_bodies
     width, height = box_size(pack.walls)
@@ -216,8 +242,7 @@ def run(run_dir: Path, progress: Progress, resume: bool = False) -> Path:
     if resume:
         _resume_state(path, engine, test)
     loading = config.loading
-    engine.set_wall_velocity(WALL_TOP, (0.0, -loading.velocity))
-    engine.set_wall_velocity(WALL_BOTTOM, (0.0, 0.0))
+    drive_walls(engine, loading.velocity)
     max_steps = int(np.ceil(loading.max_strain * height / (loading.velocity * config.time.dt)))
     started = time.perf_counter() - test.wall_time
     strain = stress = 0.0

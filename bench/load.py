@@ -1,0 +1,75 @@
+"""Time the steps of a compression test and say where the time goes, kernel by kernel.
+
+Loads the bonded sample of a run folder as ``granfrac load`` does (bonding it first if needed),
+takes ``--steps`` loading steps from the start of the test and prints ms per step, NLGS sweeps,
+interactions, ns per interaction update and the time of each engine kernel. Nothing is written
+to the run folder but bonds.h5 if it was missing. Without a run folder, the demo sample is
+packed once into bench/out/demo.
+
+    .venv/bin/python bench/load.py [RUN_DIR] [--steps 300] [--warmup 20]
+    .venv/bin/python bench/load.py runs/paper        # after granfrac pack configs/paper.yaml
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import granfrac.nscd.engine as engine_module
+from granfrac.config import load_config
+from granfrac.progress import null_progress
+from granfrac.stages import pack
+from granfrac.stages.load import drive_walls, load_scene
+from timing import Timer, timed_kernels
+
+ROOT = Path(__file__).resolve().parent.parent
+DEMO = Path(__file__).resolve().parent / "out" / "demo"
+KERNELS = ("detect_contacts", "assemble_contacts", "solve_interactions", "world_vertices",
+           "update_rotations", "update_positions", "contact_work", "damping_work")
+BOND_KERNELS = ("bond_frames", "assemble_bonds", "bond_lengths", "update_bonds")
+
+
+def demo_run() -> Path:
+    if not (DEMO / "pack.h5").exists():
+        pack.run(load_config(ROOT / "configs" / "demo.yaml"), DEMO, null_progress)
+    return DEMO
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("run_dir", type=Path, nargs="?")
+    parser.add_argument("--steps", type=int, default=300)
+    parser.add_argument("--warmup", type=int, default=20, help="untimed steps first")
+    args = parser.parse_args()
+    scene = load_scene(args.run_dir or demo_run(), null_progress)
+    engine = scene.engine
+    drive_walls(engine, scene.config.loading.velocity)
+    for _ in range(args.warmup):
+        engine.step()
+    rebuild = engine._rebuild_pairs = Timer(engine._rebuild_pairs)
+    sweeps = updates = 0
+    with (timed_kernels(engine_module, KERNELS) as timers,
+          timed_kernels(engine_module.bond_kernels, BOND_KERNELS) as bond_timers):
+        start = time.perf_counter()
+        for _ in range(args.steps):
+            stats = engine.step()
+            sweeps += stats.iterations
+            updates += stats.iterations * (stats.n_contacts + engine.bonds.n)
+        total = time.perf_counter() - start
+    timers |= bond_timers
+    timers["broad-phase rebuild"] = rebuild
+    ms = 1e3 / args.steps
+    print(f"{engine.n_bodies} grains, {stats.n_contacts} contacts, {engine.bonds.n} bond "
+          f"interactions, {engine.broad.n_pairs} candidate pairs")
+    print(f"{ms * total:.2f} ms/step, {sweeps / args.steps:.1f} sweeps/step, "
+          f"{1e9 * timers['solve_interactions'].total / max(updates, 1):.1f} ns/interaction "
+          f"update, {engine.broad.n_rebuilds} broad-phase rebuilds")
+    for name, timer in sorted(timers.items(), key=lambda item: -item[1].total):
+        print(f"  {name:<22} {ms * timer.total:8.3f} ms  {100 * timer.total / total:5.1f} %")
+    rest = total - sum(t.total for t in timers.values())
+    print(f"  {'the rest (Python)':<22} {ms * rest:8.3f} ms  {100 * rest / total:5.1f} %")
+
+
+if __name__ == "__main__":
+    main()
