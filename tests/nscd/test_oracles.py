@@ -13,6 +13,7 @@ import scipy.sparse as sp
 
 from granfrac.nscd.local import delassus_block
 from granfrac.nscd.residual import natural_map_residual
+from granfrac.nscd.blocks import N_GROUPS, group_interactions, split_bodies
 from granfrac.nscd.solver import solve_interactions
 
 ORACLES = Path(__file__).resolve().parents[3] / "shared" / "oracles"
@@ -48,7 +49,7 @@ def _engine_problem(data):
     for c in range(nc):
         c_w[c] = delassus_block(inv_m, c_i[c], c_j[c], c_ri[c, 0], c_ri[c, 1], c_rj[c, 0],
                                 c_rj[c, 1], normal[c, 0], normal[c, 1])
-    return dict(v=v, inv_m=inv_m, nc=nc, c_i=c_i, c_j=c_j, normal=normal, c_ri=c_ri,
+    return dict(v=v, inv_m=inv_m, centres=centres, nc=nc, c_i=c_i, c_j=c_j, normal=normal, c_ri=c_ri,
                 c_rj=c_rj, c_w=c_w, mu=np.ascontiguousarray(data["mu"]), unmin=np.zeros(nc))
 
 
@@ -57,10 +58,16 @@ def _solve(p, tol, max_iter):
     e4 = np.zeros((0, 4))
     ei = np.zeros(0, dtype=np.int64)
     r = np.zeros((p["nc"], 2))
+    n_rows = len(p["v"])
+    block = split_bodies(p["centres"][:, 0], n_rows - 1, n_rows)
+    c_order, c_start = np.zeros(p["nc"], dtype=np.int64), np.zeros(N_GROUPS + 1, dtype=np.int64)
+    group_interactions(p["nc"], p["c_i"], p["c_j"], block, c_order, c_start)
+    b_start = np.zeros(N_GROUPS + 1, dtype=np.int64)
     sweeps, change = solve_interactions(
         p["v"], p["inv_m"], p["nc"], p["c_i"], p["c_j"], p["normal"], p["c_ri"], p["c_rj"],
-        p["c_w"], p["mu"], p["unmin"], r, 0, ei, ei, e2, e2, e2, np.zeros(0, dtype=np.bool_),
-        e4, e2, e2, e2, tol, max_iter, True)
+        p["c_w"], p["mu"], p["unmin"], r, c_order, c_start, 0, ei, ei, e2, e2, e2,
+        np.zeros(0, dtype=np.bool_), e4, e2, e2, e2, ei, b_start, tol, max_iter, True,
+        np.zeros((N_GROUPS, 2)))
     return r, sweeps
 
 

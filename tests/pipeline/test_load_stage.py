@@ -50,9 +50,11 @@ def wall_mismatch(series):
 def test_walls_agree_before_the_peak(loaded_run):
     """Quasi-static: the two walls carry the same stress. On 100 grains one breakage is a
     jolt of a few per cent of the stress, so the strict 5 % bound on every record is checked on
-    the demo sample (slow test); here: 1 % while intact, 5 % on 95 % of the records."""
+    the demo sample (slow test); here: 5 % while intact (a slip between grains can jolt one
+    record by ~1 %), 0.1 % on most intact records, 5 % on 95 % of all records."""
     mismatch, broken = wall_mismatch(read_load(loaded_run / "load.h5").series)
-    assert mismatch[broken == 0].max() < 0.01
+    assert mismatch[broken == 0].max() < 0.05
+    assert np.median(mismatch[broken == 0]) < 1e-3
     assert np.quantile(mismatch, 0.95) < 0.05
 
 

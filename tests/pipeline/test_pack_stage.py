@@ -40,6 +40,13 @@ def test_solid_fraction_and_aspect_ratio_reach_their_targets(packed_run):
     assert pack.attrs["solid_fraction"] == pytest.approx(area / (width * height), rel=1e-9)
 
 
+def test_compaction_statistics_add_up_over_the_box_adjustments(packed_run):
+    """Every compaction pass ends with a mixing cycle, so there are more cycles than passes."""
+    attrs = read_pack(packed_run / "pack.h5").attrs
+    assert attrs["mixing_cycles"] >= attrs["box_adjustments"] + 1
+    assert attrs["compaction_steps"] > attrs["mixing_cycles"] * 100  # compaction.mix_steps
+
+
 def test_no_grain_overlaps_another_or_a_wall(packed_run):
     """Checked with shapely on the saved vertices: the depth of every intersection (the width of
     its minimum rotated rectangle) is below 1e-3 d, and no vertex crosses a wall by as much."""

@@ -93,12 +93,14 @@ def assemble_bonds(n_bonds, b_i, b_j, b_normal, b_ri, b_rj, b_kn, b_kt, b_cn, b_
 
 
 @njit(cache=True)
-def sweep_bonds(n_bonds, b_i, b_j, b_normal, b_ri, b_rj, b_broken, b_minv, b_bias, b_a, b_r,
-                v, inv_m):
-    """One Gauss–Seidel pass over the intact interactions; return (Σ|δr|², Σ|r|²)."""
+def sweep_bonds(order, first, last, b_i, b_j, b_normal, b_ri, b_rj, b_broken, b_minv, b_bias,
+                b_a, b_r, v, inv_m):
+    """One Gauss–Seidel pass over the intact interactions order[first:last]; return
+    (Σ|δr|², Σ|r|²)."""
     change = 0.0
     norm = 0.0
-    for b in range(n_bonds):
+    for k in range(first, last):
+        b = order[k]
         if b_broken[b]:
             continue
         i = b_i[b]

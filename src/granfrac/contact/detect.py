@@ -8,7 +8,7 @@ point whose feature id matches a remembered one starts from that impulse.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from granfrac.contact.narrow import (collide_discs, collide_polygon_disc, collide_polygons,
                                      collide_wall_disc, collide_wall_polygon)
@@ -53,43 +53,55 @@ def _collide(a, b, n_bodies, kind, q, radius_bound, vertex_offsets, world_vertic
     return collide_polygons(va, vb, alert, gap, normal, point, feature)
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def detect_contacts(pair_i, pair_j, n_pairs, n_bodies, kind, q, radius_bound, vertex_offsets,
                     world_vertices, wall_normal, alert, mu_pp, mu_pw, slot_feature, slot_r,
                     c_i, c_j, c_normal, c_point, c_gap, c_mu, c_feature, c_slot, c_r,
-                    gap, normal, point, feature):
+                    pair_count):
     """Fill the compact contact arrays from the candidate pairs; return the number of contacts.
 
     slot_feature (2P,) int64 and slot_r (2P, 2) hold last step's feature ids and impulses per
     slot (-1: empty). Outputs (capacity >= 2 n_pairs): c_i, c_j rows; c_normal (C, 2) from i to
     j; c_point (C, 2) world contact point; c_gap (C,) signed gap; c_mu friction coefficient;
-    c_feature, c_slot (C,) int64; c_r (C, 2) warm-start impulse (r_n, r_t).
-    gap (2,), normal (2,), point (2, 2), feature (2,) are scratch.
+    c_feature, c_slot (C,) int64; c_r (C, 2) warm-start impulse (r_n, r_t). pair_count (P,)
+    int64 is scratch.
+
+    The pairs are independent, so their narrow phases run on all threads, each writing into its
+    own pair's two slots 2p, 2p + 1 of the outputs; a serial pass then packs the contacts in pair
+    order (a contact only ever moves down, onto slots already read).
     """
+    for p in prange(n_pairs):
+        s = 2 * p
+        pair_count[p] = _collide(pair_i[p], pair_j[p], n_bodies, kind, q, radius_bound,
+                                 vertex_offsets, world_vertices, wall_normal, alert,
+                                 c_gap[s:s + 2], c_normal[s], c_point[s:s + 2],
+                                 c_feature[s:s + 2])
     n_contacts = 0
     for p in range(n_pairs):
         a = pair_i[p]
         b = pair_j[p]
-        count = _collide(a, b, n_bodies, kind, q, radius_bound, vertex_offsets, world_vertices,
-                         wall_normal, alert, gap, normal, point, feature)
-        for k in range(count):
+        nx = c_normal[2 * p, 0]
+        ny = c_normal[2 * p, 1]
+        for k in range(pair_count[p]):
+            src = 2 * p + k
             c = n_contacts
+            feature = c_feature[src]
             c_i[c] = a
             c_j[c] = b
-            c_normal[c, 0] = normal[0]
-            c_normal[c, 1] = normal[1]
-            c_point[c, 0] = point[k, 0]
-            c_point[c, 1] = point[k, 1]
-            c_gap[c] = gap[k]
+            c_normal[c, 0] = nx
+            c_normal[c, 1] = ny
+            c_point[c, 0] = c_point[src, 0]
+            c_point[c, 1] = c_point[src, 1]
+            c_gap[c] = c_gap[src]
             c_mu[c] = mu_pw if a >= n_bodies else mu_pp
-            c_feature[c] = feature[k]
-            c_slot[c] = 2 * p + k
+            c_feature[c] = feature
+            c_slot[c] = src
             c_r[c, 0] = 0.0
             c_r[c, 1] = 0.0
-            for s in range(2 * p, 2 * p + 2):
-                if slot_feature[s] == feature[k]:
-                    c_r[c, 0] = slot_r[s, 0]
-                    c_r[c, 1] = slot_r[s, 1]
+            for slot in range(2 * p, 2 * p + 2):
+                if slot_feature[slot] == feature:
+                    c_r[c, 0] = slot_r[slot, 0]
+                    c_r[c, 1] = slot_r[slot, 1]
                     break
             n_contacts += 1
     return n_contacts

@@ -86,14 +86,17 @@ def coulomb_impulse(u0n, u0t, w_nn, w_nt, w_tt, mu, unmin):
 
 
 @njit(cache=True)
-def sweep_contacts(n_contacts, c_i, c_j, c_normal, c_ri, c_rj, c_w, c_mu, c_unmin, c_r, v, inv_m):
-    """One Gauss–Seidel pass over the contacts; return (Σ|δr|², Σ|r|²) for the stop test.
+def sweep_contacts(order, first, last, c_i, c_j, c_normal, c_ri, c_rj, c_w, c_mu, c_unmin, c_r,
+                   v, inv_m):
+    """One Gauss–Seidel pass over the contacts order[first:last]; return (Σ|δr|², Σ|r|²) for
+    the stop test.
 
     v (n_rows, 3) holds the current velocities, which include every current impulse.
     """
     change = 0.0
     norm = 0.0
-    for c in range(n_contacts):
+    for k in range(first, last):
+        c = order[k]
         unmin = c_unmin[c]
         if unmin == INACTIVE:
             continue

@@ -15,6 +15,7 @@ import numpy as np
 from granfrac.cohesion import kernels as bond_kernels
 from granfrac.contact.broad import BroadPhase
 from granfrac.contact.detect import detect_contacts, remap_slots, remember_impulses
+from granfrac.nscd.blocks import N_GROUPS, group_interactions, split_bodies
 from granfrac.nscd.contacts import assemble_contacts
 from granfrac.nscd.energy import contact_work, damping_work
 from granfrac.nscd.integrate import (free_velocities, kinetic_energy, update_positions,
@@ -105,6 +106,10 @@ class Engine:
         self.v_start = np.zeros_like(self.v)
         self.rot = np.zeros((n_rows, 2))
         self.broad = BroadPhase(nb, n_rows, params.alert, params.margin)
+        # Blocks of the two-thread sweep, fixed for the life of the engine (nscd.blocks).
+        self.block = split_bodies(self.q[:, 0], nb, n_rows)
+        self.group_sums = np.zeros((N_GROUPS, 2))
+        self.c_start = np.zeros(N_GROUPS + 1, dtype=np.int64)
         self._grow_contacts(self.broad.pair_i.shape[0])
         self.bonds = bonds
         self._init_bond_buffers()
@@ -130,11 +135,9 @@ class Engine:
         self.c_rj = np.zeros((cap, 2))
         self.c_w = np.zeros((cap, 3))
         self.c_unmin = np.zeros(cap)
+        self.c_order = np.zeros(cap, dtype=np.int64)
         self.n_contacts = 0
-        self._scratch_gap = np.zeros(2)
-        self._scratch_normal = np.zeros(2)
-        self._scratch_point = np.zeros((2, 2))
-        self._scratch_feature = np.zeros(2, dtype=np.int64)
+        self._pair_count = np.zeros(pair_capacity, dtype=np.int64)
 
     def _init_bond_buffers(self) -> None:
         n = 0 if self.bonds is None else self.bonds.n
@@ -152,6 +155,9 @@ class Engine:
         self.b_a = np.zeros((n, 2))
         self.b_u0 = np.zeros((n, 2))
         self.b_r = np.zeros((n, 2))
+        self.b_order = np.zeros(n, dtype=np.int64)
+        self.b_start = np.zeros(N_GROUPS + 1, dtype=np.int64)
+        group_interactions(n, b.i, b.j, self.block, self.b_order, self.b_start)
         self.n_broken = int(np.count_nonzero(b.broken))
         self._bond_energy = np.zeros(2)
         self.energy = dict.fromkeys(ENERGY_TERMS, 0.0)
@@ -189,9 +195,9 @@ class Engine:
             self.radius_bound, self.vertex_offsets, self.world_vertices, self.wall_normal,
             p.alert, p.mu_pp, p.mu_pw, self.slot_feature, self.slot_r, self.c_i, self.c_j,
             self.c_normal, self.c_point, self.c_gap, self.c_mu, self.c_feature, self.c_slot,
-            self.c_r, self._scratch_gap, self._scratch_normal, self._scratch_point,
-            self._scratch_feature)
+            self.c_r, self._pair_count)
         nc = self.n_contacts
+        group_interactions(nc, self.c_i, self.c_j, self.block, self.c_order, self.c_start)
         # Assemble: local frames, Delassus blocks, Signorini bounds, bond constants.
         np.copyto(self.v_start, self.v)
         assemble_contacts(nc, self.c_i, self.c_j, self.c_normal, self.c_point, self.c_gap,
@@ -214,9 +220,10 @@ class Engine:
         free_velocities(self.v, nb, p.gravity[0], p.gravity[1], h)
         iterations, residual = solve_interactions(
             self.v, self.inv_m, nc, self.c_i, self.c_j, self.c_normal, self.c_ri, self.c_rj,
-            self.c_w, self.c_mu, self.c_unmin, self.c_r, nbond, b.i, b.j, self.b_normal,
-            self.b_ri, self.b_rj, b.broken, self.b_minv, self.b_bias, self.b_a, self.b_r,
-            p.tol, p.max_iter, p.implicit_bonds)
+            self.c_w, self.c_mu, self.c_unmin, self.c_r, self.c_order, self.c_start, nbond, b.i,
+            b.j, self.b_normal, self.b_ri, self.b_rj, b.broken, self.b_minv, self.b_bias,
+            self.b_a, self.b_r, self.b_order, self.b_start, p.tol, p.max_iter, p.implicit_bonds,
+            self.group_sums)
         # Integrate: θ-method positions (walls move with their prescribed velocity).
         update_positions(self.q, self.v_start, self.v, h, theta)
         update_rotations(self.q, self.rot)

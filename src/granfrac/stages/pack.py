@@ -39,17 +39,20 @@ def compact_and_smooth(bodies: Bodies, walls: Walls, config: Config, progress: P
     target = config.compaction.target_solid_fraction
     depth = config.smoothing.depth
     width, height = final_box(float(np.pi * np.sum(bodies.radius_eq**2)), config)
-    steps = 0
+    totals = dict(compaction_steps=0, mixing_cycles=0, compaction_max_overlap=0.0)
     for adjustment in range(MAX_ADJUSTMENTS + 1):
         bodies, walls, compaction = compact(bodies, walls, config, width, height, rng, progress)
-        steps += compaction["compaction_steps"]
+        totals["compaction_steps"] += compaction["compaction_steps"]
+        totals["mixing_cycles"] += compaction["mixing_cycles"]
+        totals["compaction_max_overlap"] = max(totals["compaction_max_overlap"],
+                                               compaction["compaction_max_overlap"])
         smoothed, smoothed_walls, smoothing = smooth_at_walls(bodies, walls, config.smoothing)
         phi, _ = solid_fraction(smoothed, smoothed_walls)
         if abs(phi - target) <= PHI_TOLERANCE:
             break
         shrink = np.sqrt(phi / target)
         width, height = width * shrink, (height - 2.0 * depth) * shrink + 2.0 * depth
-    compaction.update(compaction_steps=steps, box_adjustments=adjustment)
+    compaction.update(totals, box_adjustments=adjustment)
     return smoothed, smoothed_walls, compaction, smoothing
 
 

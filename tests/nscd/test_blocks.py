@@ -1,0 +1,95 @@
+"""The two-block order of the Gauss–Seidel sweep: groups that share no body, and the same bits
+whether the blocks are swept on one thread or two."""
+
+import numba
+import numpy as np
+import pytest
+
+from granfrac.nscd.blocks import N_GROUPS, SHARED, group_interactions, split_bodies
+from granfrac.nscd.local import delassus_block
+from granfrac.nscd.solver import PARALLEL_SWEEP_SIZE, solve_interactions
+
+
+def lattice_problem(side: int, seed: int = 0):
+    """Discs of unit diameter on a side × side square lattice resting on a wall (last row), each
+    touching its right and upper neighbours, all pushed together by random free velocities."""
+    rng = np.random.default_rng(seed)
+    n = side * side
+    x, y = np.meshgrid(np.arange(side, dtype=float), np.arange(side, dtype=float) + 0.5)
+    centre = np.column_stack([x.ravel(), y.ravel()])
+    pairs = [(k, k + 1) for k in range(n) if (k + 1) % side]
+    pairs += [(k, k + side) for k in range(n - side)]
+    pairs += [(n, k) for k in range(side)]  # the wall row n below the first row
+    c_i = np.array([a for a, _ in pairs], dtype=np.int64)
+    c_j = np.array([b for _, b in pairs], dtype=np.int64)
+    rows = np.vstack([centre, [0.0, 0.0]])
+    normal = np.where((c_j - c_i == 1)[:, None], [1.0, 0.0], [0.0, 1.0])
+    point = rows[c_j] - 0.5 * normal
+    c_ri = np.ascontiguousarray(point - rows[c_i])
+    c_rj = np.ascontiguousarray(point - rows[c_j])
+    inv_m = np.zeros((n + 1, 3))
+    inv_m[:n] = [1.0, 1.0, 8.0]
+    c_w = np.array([delassus_block(inv_m, a, b, *c_ri[c], *c_rj[c], *normal[c])
+                    for c, (a, b) in enumerate(pairs)])
+    v = np.zeros((n + 1, 3))
+    v[:n] = 0.01 * rng.standard_normal((n, 3))
+    label = split_bodies(rows[:, 0], n, n + 1)
+    return dict(v=v, inv_m=inv_m, c_i=c_i, c_j=c_j, normal=normal, c_ri=c_ri, c_rj=c_rj,
+                c_w=c_w, mu=np.full(len(pairs), 0.3), unmin=np.zeros(len(pairs)), label=label)
+
+
+def solve(p, threads: int):
+    nc = len(p["c_i"])
+    order, start = np.zeros(nc, dtype=np.int64), np.zeros(N_GROUPS + 1, dtype=np.int64)
+    group_interactions(nc, p["c_i"], p["c_j"], p["label"], order, start)
+    v, r = p["v"].copy(), np.zeros((nc, 2))
+    e2, e4, ei = np.zeros((0, 2)), np.zeros((0, 4)), np.zeros(0, dtype=np.int64)
+    previous = numba.get_num_threads()
+    numba.set_num_threads(threads)
+    try:
+        sweeps, change = solve_interactions(
+            v, p["inv_m"], nc, p["c_i"], p["c_j"], p["normal"], p["c_ri"], p["c_rj"], p["c_w"],
+            p["mu"], p["unmin"], r, order, start, 0, ei, ei, e2, e2, e2,
+            np.zeros(0, dtype=np.bool_), e4, e2, e2, e2, ei, np.zeros(N_GROUPS + 1, np.int64),
+            1e-4, 60, True, np.zeros((N_GROUPS, 2)))
+    finally:
+        numba.set_num_threads(previous)
+    return v, r, sweeps
+
+
+def test_split_halves_the_grains_and_leaves_the_walls_out():
+    x = np.array([3.0, 0.0, 2.0, 1.0, 9.0])
+    assert split_bodies(x, 4, 5).tolist() == [1, 0, 1, 0, -1]
+
+
+def test_groups_are_stable_and_share_no_body():
+    p = lattice_problem(12)
+    nc = len(p["c_i"])
+    order, start = np.zeros(nc, dtype=np.int64), np.zeros(N_GROUPS + 1, dtype=np.int64)
+    group_interactions(nc, p["c_i"], p["c_j"], p["label"], order, start)
+    assert sorted(order) == list(range(nc)) and start[0] == 0 and start[-1] == nc
+    label = p["label"]
+    bodies = []
+    for g in range(N_GROUPS):
+        members = order[start[g]:start[g + 1]]
+        assert np.all(np.diff(members) > 0)  # stored order kept within a group
+        if g == SHARED:
+            ends = zip(label[p["c_i"][members]], label[p["c_j"][members]])
+            assert all(a != b or a < 0 for a, b in ends)
+        else:
+            assert np.all(label[p["c_i"][members]] == g)
+            assert np.all(label[p["c_j"][members]] == g)
+            bodies.append(set(p["c_i"][members]) | set(p["c_j"][members]))
+    assert not bodies[0] & bodies[1]
+    assert start[1] == pytest.approx(start[2] - start[1], rel=0.05)  # balanced blocks
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs two threads")
+def test_two_threads_give_the_same_bits_as_one():
+    p = lattice_problem(48)
+    assert len(p["c_i"]) >= PARALLEL_SWEEP_SIZE  # the two-thread path
+    v1, r1, sweeps1 = solve(p, 1)
+    v2, r2, sweeps2 = solve(p, 2)
+    assert sweeps1 == sweeps2  # 60: a 48-disc column needs far more sweeps than that
+    assert np.array_equal(r1, r2) and np.array_equal(v1, v2)
+    assert r1[:, 0].max() > 0.0  # the contacts did push
