@@ -6,8 +6,11 @@ interactions, ns per interaction update and the time of each engine kernel. Noth
 to the run folder but bonds.h5 if it was missing. Without a run folder, the demo sample is
 packed once into bench/out/demo.
 
-    .venv/bin/python bench/load.py [RUN_DIR] [--steps 300] [--warmup 20]
+    .venv/bin/python bench/load.py [RUN_DIR] [--steps 300] [--warmup 20] [--from-checkpoint]
     .venv/bin/python bench/load.py runs/paper        # after granfrac pack configs/paper.yaml
+
+``--from-checkpoint`` starts from the last checkpoint of RUN_DIR/load.h5 instead of the start
+of the test: the steady part of the loading, where the warm start leaves only a few sweeps.
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ import granfrac.nscd.engine as engine_module
 from granfrac.config import load_config
 from granfrac.progress import null_progress
 from granfrac.stages import pack
-from granfrac.stages.load import drive_walls, load_scene
+from granfrac.stages.load import Test, drive_walls, load_scene, resume_state
 from timing import Timer, timed_kernels
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -41,9 +44,15 @@ def main() -> None:
     parser.add_argument("run_dir", type=Path, nargs="?")
     parser.add_argument("--steps", type=int, default=300)
     parser.add_argument("--warmup", type=int, default=20, help="untimed steps first")
+    parser.add_argument("--from-checkpoint", action="store_true",
+                        help="start from the last checkpoint of RUN_DIR/load.h5")
     args = parser.parse_args()
-    scene = load_scene(args.run_dir or demo_run(), null_progress)
+    run_dir = args.run_dir or demo_run()
+    scene = load_scene(run_dir, null_progress)
     engine = scene.engine
+    if args.from_checkpoint:
+        resume_state(run_dir / "load.h5", engine, Test(width=0.0, height=0.0, top0=0.0))
+        print(f"from the checkpoint at step {engine.step_count}")
     drive_walls(engine, scene.config.loading.velocity)
     for _ in range(args.warmup):
         engine.step()

@@ -233,8 +233,8 @@ def _submit(pending: list[PlannedRun], workers: int | None, scheduler: str | Non
                                dashboard_address=":0")
     try:
         with Client(scheduler or cluster) as client:
-            futures = {client.submit(runner, planned.config, planned.run_dir, pure=False):
-                       planned for planned in pending}
+            futures = {client.submit(_on_one_thread, runner, planned.config, planned.run_dir,
+                                     pure=False): planned for planned in pending}
             n_done, n_failed = n_runs - len(pending), 0
             progress("sweep", n_done, n_runs, failed=n_failed)
             for future in as_completed(futures):
@@ -250,6 +250,15 @@ def _submit(pending: list[PlannedRun], workers: int | None, scheduler: str | Non
     finally:
         if cluster is not None:
             cluster.close()
+
+
+def _on_one_thread(runner: Runner, config: Config, run_dir: Path) -> None:
+    """One run of the sweep, its kernels kept to one thread: a sweep's parallelism is its runs
+    (one per worker), and one thread gives the same bits as two (nscd.blocks)."""
+    import numba
+
+    numba.set_num_threads(1)
+    runner(config, run_dir)
 
 
 def _read_summary(planned: PlannedRun) -> dict:

@@ -83,11 +83,30 @@ def test_units_and_size_distribution(packed_run):
     assert d.min() / scale >= 1 - a - 0.05 and d.max() / scale <= 1 + a + 0.05
 
 
-def test_unclipped_grains_are_regular_pentagons(packed_run):
-    bodies = read_pack(packed_run / "pack.h5").bodies
-    n_clipped = read_pack(packed_run / "pack.h5").attrs["n_clipped"]
+def pentagon_orientations(bodies, indices) -> np.ndarray:
+    """World angle of each listed pentagon's vertices modulo 72° (one value per pentagon)."""
+    angles = []
+    for i in indices:
+        local = bodies.polygon(i)
+        world = np.arctan2(local[:, 1], local[:, 0]) + bodies.angle[i]
+        # e^{5iθ} is the same for the five vertices of a regular pentagon.
+        angles.append(np.angle(np.mean(np.exp(5j * world))) / 5)
+    return np.array(angles)
+
+
+def circular_spread(angles_mod_72: np.ndarray) -> float:
+    """1 - mean resultant length of e^{5iθ}: 0 for one orientation, 1 for uniform ones."""
+    return float(1 - abs(np.mean(np.exp(5j * angles_mod_72))))
+
+
+def test_unclipped_grains_are_regular_pentagons_that_turned_freely(packed_run):
+    """The default lets grains turn while compacting (docs/model.md, 'One orientation, or free
+    rotation'): they stay regular, and their orientations spread out."""
+    pack = read_pack(packed_run / "pack.h5")
+    bodies = pack.bodies
     regular = [i for i in range(bodies.n) if is_regular_pentagon(bodies.polygon(i))]
-    assert len(regular) == bodies.n - n_clipped
+    assert len(regular) == bodies.n - pack.attrs["n_clipped"]
+    assert circular_spread(pentagon_orientations(bodies, regular)) > 0.5
 
 
 def test_locked_rotations_keep_one_orientation(tmp_path):
@@ -95,16 +114,13 @@ def test_locked_rotations_keep_one_orientation(tmp_path):
         "particles": {"n": 60, "orientation": 0.3},
         "compaction": {"target_solid_fraction": 0.7, "rotation": "locked"}})
     assert invoke("pack", config, "--out", tmp_path / "locked").exit_code == 0
-    bodies = read_pack(tmp_path / "locked" / "pack.h5").bodies
+    pack = read_pack(tmp_path / "locked" / "pack.h5")
+    bodies = pack.bodies
     regular = [i for i in range(bodies.n) if is_regular_pentagon(bodies.polygon(i))]
-    assert len(regular) > bodies.n / 2
-    for i in regular:
-        local = bodies.polygon(i)
-        world_angle = np.arctan2(local[:, 1], local[:, 0]) + bodies.angle[i]
-        steps = np.mod(world_angle - world_angle[0], 2 * np.pi / 5)
-        np.testing.assert_allclose(np.minimum(steps, 2 * np.pi / 5 - steps), 0, atol=1e-9)
-        offset = np.mod(world_angle[0] - 0.3, 2 * np.pi / 5)
-        assert min(offset, 2 * np.pi / 5 - offset) == pytest.approx(0.0, abs=1e-9)
+    assert len(regular) == bodies.n - pack.attrs["n_clipped"]
+    orientation = pentagon_orientations(bodies, regular)
+    turned = np.angle(np.exp(5j * (orientation - orientation[0]))) / 5
+    np.testing.assert_allclose(turned, 0.0, atol=1e-9)
 
 
 def test_clipped_grains_are_convex_and_lie_flat_on_the_walls(packed_run):

@@ -20,7 +20,7 @@ when Δ_n > Δn_max (tension) or |Δ_t| > Δt_max (shear) — Eqs. (8) and (9).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from granfrac.nscd.local import apply_impulse, delassus_block, relative_velocity
 
@@ -33,11 +33,11 @@ def _world_point(q, rot, body, px, py):
     return q[body, 0] + c * px - s * py, q[body, 1] + s * px + c * py
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def bond_frames(n_bonds, b_i, b_j, b_pi, b_pj, q, rot, b_normal, b_ri, b_rj):
     """Frame normal (B, 2) and lever arms (B, 2) of every interaction at coordinates q
     (rot: (n_rows, 2) cosines and sines of the angles)."""
-    for b in range(n_bonds):
+    for b in prange(n_bonds):
         i = b_i[b]
         j = b_j[b]
         xi, yi = _world_point(q, rot, i, b_pi[b, 0], b_pi[b, 1])
@@ -52,21 +52,21 @@ def bond_frames(n_bonds, b_i, b_j, b_pi, b_pj, q, rot, b_normal, b_ri, b_rj):
         b_rj[b, 0], b_rj[b, 1] = xj - q[j, 0], yj - q[j, 1]
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def bond_lengths(n_bonds, b_i, b_j, b_pi, b_pj, q, rot, b_length):
     """Distance between the two cohesion points of every interaction at coordinates q."""
-    for b in range(n_bonds):
+    for b in prange(n_bonds):
         xi, yi = _world_point(q, rot, b_i[b], b_pi[b, 0], b_pi[b, 1])
         xj, yj = _world_point(q, rot, b_j[b], b_pj[b, 0], b_pj[b, 1])
         b_length[b] = np.sqrt((xj - xi) ** 2 + (yj - yi) ** 2)
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def assemble_bonds(n_bonds, b_i, b_j, b_normal, b_ri, b_rj, b_kn, b_kt, b_cn, b_ct, b_delta,
                    b_broken, v, inv_m, h, theta, b_minv, b_bias, b_a, b_u0):
     """Per-step constants of the implicit law: (I + A W)⁻¹ (B, 4 row-major), h K Δ (B, 2),
     A (B, 2) and the start-of-step local velocity u⁻ (B, 2)."""
-    for b in range(n_bonds):
+    for b in prange(n_bonds):
         if b_broken[b]:
             continue
         i = b_i[b]

@@ -20,14 +20,14 @@ this step. Coulomb friction |r_t| <= μ r_n, r_t opposing u_t⁺ when sliding.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from granfrac.nscd.local import apply_impulse, delassus_block, relative_velocity
 
 INACTIVE = -np.inf
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def assemble_contacts(n_contacts, c_i, c_j, c_normal, c_point, c_gap, q, v, inv_m, h, theta,
                       restitution, relaxation, c_ri, c_rj, c_w, c_unmin):
     """Lever arms, Delassus blocks and Signorini bounds of the contacts at the start of a step.
@@ -35,7 +35,7 @@ def assemble_contacts(n_contacts, c_i, c_j, c_normal, c_point, c_gap, q, v, inv_
     q, v: (n_rows, 3) start-of-step coordinates and velocities; inv_m (n_rows, 3).
     Outputs: c_ri, c_rj (C, 2) lever arms; c_w (C, 3) = (W_nn, W_nt, W_tt); c_unmin (C,).
     """
-    for c in range(n_contacts):
+    for c in prange(n_contacts):
         i = c_i[c]
         j = c_j[c]
         rix = c_point[c, 0] - q[i, 0]

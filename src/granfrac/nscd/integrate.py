@@ -7,7 +7,7 @@ inverse mass whose velocity is prescribed, so the same update moves them.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 
 @njit(cache=True)
@@ -28,18 +28,18 @@ def update_positions(q, v_start, v_end, h, theta):
             q[b, k] += h * (theta * v_end[b, k] + (1.0 - theta) * v_start[b, k])
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def update_rotations(q, rot):
     """rot[b] = (cos, sin) of every row's angle: computed once per step, used by all kernels."""
-    for b in range(q.shape[0]):
+    for b in prange(q.shape[0]):
         rot[b, 0] = np.cos(q[b, 2])
         rot[b, 1] = np.sin(q[b, 2])
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def world_vertices(q, rot, vertex_offsets, vertices, n_bodies, out):
     """World-frame vertices of every polygon. vertices, out: (M, 2); rot from update_rotations."""
-    for b in range(n_bodies):
+    for b in prange(n_bodies):
         c = rot[b, 0]
         s = rot[b, 1]
         for k in range(vertex_offsets[b], vertex_offsets[b + 1]):

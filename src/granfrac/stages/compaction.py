@@ -5,12 +5,12 @@ H_f = α W_f (A the grains' area, φ the target, α the aspect ratio), both pair
 at constant speeds chosen so that they arrive together: the faster pair at
 ``compaction.wall_velocity`` each. So φ and the aspect ratio reach their targets at the same
 step. With ``compaction.rotation: locked`` the grains translate but do not turn, so that the
-polygons keep the one orientation they were given; they then jam near φ ≈ 0.75 (pentagons of
-one orientation cannot fill more), so the default lets them turn, which the paper's φ = 0.84
-needs. Every ``mix_every`` steps the walls stop, the grains get random velocities (normal, of
-standard deviation ``mix_velocity``) and
-``mix_steps`` steps are taken with frictionless elastic shocks (e = 1, μ = 0), after which every
-velocity is set to zero (the paper's §3.1). At the target the walls stop, a last mixing cycle
+polygons keep the one orientation they were given; they then jam near φ ≈ 0.75 (a regular
+pentagon has no parallel faces, so translated copies never lie face to face), so the default
+lets them turn, which the paper's φ = 0.84 needs (docs/model.md). Every ``mix_every`` steps
+the walls stop, the grains get random velocities (normal, of standard deviation
+``mix_velocity``) and ``mix_steps`` steps are taken with frictionless elastic shocks (e = 1,
+μ = 0), after which every velocity is set to zero (the paper's §3.1). At the target the walls stop, a last mixing cycle
 runs, and a short relaxation removes what overlap the shocks left.
 """
 

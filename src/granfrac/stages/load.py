@@ -178,7 +178,7 @@ def _write(path: Path, engine: Engine, test: Test, config_yaml: str, seed: int, 
                parent, attrs)
 
 
-def _resume_state(path: Path, engine: Engine, test: Test) -> None:
+def resume_state(path: Path, engine: Engine, test: Test) -> None:
     if not path.exists():
         raise CheckpointError(f"{path}: nothing to resume (no load.h5); run without --resume")
     stored = read_load(path)
@@ -240,7 +240,7 @@ def run(run_dir: Path, progress: Progress, resume: bool = False) -> Path:
                 kinetic0=engine.kinetic_energy())
     path = run_dir / "load.h5"
     if resume:
-        _resume_state(path, engine, test)
+        resume_state(path, engine, test)
     loading = config.loading
     drive_walls(engine, loading.velocity)
     max_steps = int(np.ceil(loading.max_strain * height / (loading.velocity * config.time.dt)))
