@@ -4,7 +4,7 @@ VENV := .venv
 PYTHON := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: .venv test test-all bench lint demo
+.PHONY: .venv test test-slow test-all bench lint demo
 
 # The virtualenv, (re)installed whenever pyproject.toml changes.
 .venv: $(STAMP)
@@ -16,6 +16,9 @@ $(STAMP): pyproject.toml
 
 test: .venv
 	$(VENV)/bin/pytest -m "not slow" -q
+
+test-slow: .venv
+	$(VENV)/bin/pytest -m slow -q
 
 test-all: .venv
 	$(VENV)/bin/pytest -q
