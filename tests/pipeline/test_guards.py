@@ -96,7 +96,9 @@ def assert_stops_and_resumes(reference: LoadedRun, run: Path, step: int, cause: 
     assert f"step {step}: load: " in result.output and cause in result.output
     kept = read_load(run / "load.h5")
     last_checkpoint = (step - 1) // CHECKPOINT_EVERY * CHECKPOINT_EVERY
-    assert kept.attrs["status"] == "running"
+    assert kept.attrs["status"] == "failed"
+    reason = kept.attrs["stop_reason"]
+    assert f"step {step}: load: " in reason and cause in reason
     assert kept.checkpoint_step == last_checkpoint
     expected = read_load(reference.run / "load.h5").series
     assert_series_equal(kept.series, expected, last_checkpoint)

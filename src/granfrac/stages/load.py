@@ -19,7 +19,7 @@ import numpy as np
 
 from granfrac.cohesion.stability import highest_frequency, largest_stable_h_omega
 from granfrac.config import Config, config_from_yaml_text
-from granfrac.errors import CheckpointError, ConfigError, InputFileError
+from granfrac.errors import CheckpointError, ConfigError, InputFileError, SimulationError
 from granfrac.io.bonds import BondsFile, read_bonds
 from granfrac.io.hdf5 import file_sha256
 from granfrac.io.load import SERIES, Snapshot, read_load, write_load
@@ -178,6 +178,15 @@ def _write(path: Path, engine: Engine, test: Test, config_yaml: str, seed: int, 
                parent, attrs)
 
 
+def mark_failed(path: Path, parent: Path, err: SimulationError) -> None:
+    """Rewrite ``path`` (atomically, its last checkpoint kept) with status ``failed`` and the
+    error as its stop reason: the run stopped there, and ``--resume`` can continue from it."""
+    stored = read_load(path)
+    attrs = dict(stored.attrs, status="failed", stop_reason=str(err))
+    write_load(path, stored.series, stored.snapshots, stored.checkpoint, stored.config_yaml,
+               stored.seed, parent, attrs)
+
+
 def resume_state(path: Path, engine: Engine, test: Test) -> None:
     if not path.exists():
         raise CheckpointError(f"{path}: nothing to resume (no load.h5); run without --resume")
@@ -248,27 +257,35 @@ def run(run_dir: Path, progress: Progress, resume: bool = False) -> Path:
     strain = stress = 0.0
     stats = None
     stop_reason = "max_strain"
-    while engine.step_count < max_steps:
-        stats = engine.step()
-        energy = check_step(engine, stats, config.guards, "load")
-        test.sum_iterations += stats.iterations
-        test.max_residual = max(test.max_residual, stats.residual)
-        test.non_converged += not stats.converged
-        step = engine.step_count
-        if step % loading.record_every == 0:
-            strain, stress = _record(engine, test, stats, energy)
-            test.peak_stress = max(test.peak_stress, stress)
-            progress("load", strain, loading.max_strain, strain=strain, stress=stress,
-                     broken=engine.n_broken, iters=stats.iterations)
-            if engine.n_broken and stress < loading.stop_drop * test.peak_stress:
-                stop_reason = "stress_drop"
-                break
-        if step % loading.snapshot_every == 0:
-            test.snapshots.append(_snapshot(engine, strain))
-        if step % loading.checkpoint_every == 0:
-            test.wall_time = time.perf_counter() - started
-            _write(path, engine, test, bonded.config_yaml, bonded.seed, bonds_path,
-                   "running", "")
+    # The file on disk is this run's once it has written (or resumed from) a checkpoint.
+    ours = resume
+    try:
+        while engine.step_count < max_steps:
+            stats = engine.step()
+            energy = check_step(engine, stats, config.guards, "load")
+            test.sum_iterations += stats.iterations
+            test.max_residual = max(test.max_residual, stats.residual)
+            test.non_converged += not stats.converged
+            step = engine.step_count
+            if step % loading.record_every == 0:
+                strain, stress = _record(engine, test, stats, energy)
+                test.peak_stress = max(test.peak_stress, stress)
+                progress("load", strain, loading.max_strain, strain=strain, stress=stress,
+                         broken=engine.n_broken, iters=stats.iterations)
+                if engine.n_broken and stress < loading.stop_drop * test.peak_stress:
+                    stop_reason = "stress_drop"
+                    break
+            if step % loading.snapshot_every == 0:
+                test.snapshots.append(_snapshot(engine, strain))
+            if step % loading.checkpoint_every == 0:
+                test.wall_time = time.perf_counter() - started
+                _write(path, engine, test, bonded.config_yaml, bonded.seed, bonds_path,
+                       "running", "")
+                ours = True
+    except SimulationError as err:
+        if ours:
+            mark_failed(path, bonds_path, err)
+        raise
     if stats is not None and engine.step_count % loading.record_every:
         strain, stress = _record(engine, test, stats, energy)
     if not test.snapshots or test.snapshots[-1].step != engine.step_count:
