@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from granfrac.nscd.blocks import N_GROUPS, SHARED, group_interactions, split_bodies
+from contacts_only import solve_contacts
 from granfrac.nscd.local import delassus_block
-from granfrac.nscd.solver import PARALLEL_SWEEP_SIZE, solve_interactions
+from granfrac.nscd.solver import PARALLEL_SWEEP_SIZE
 
 
 def lattice_problem(side: int, seed: int = 0):
@@ -33,28 +34,17 @@ def lattice_problem(side: int, seed: int = 0):
                     for c, (a, b) in enumerate(pairs)])
     v = np.zeros((n + 1, 3))
     v[:n] = 0.01 * rng.standard_normal((n, 3))
-    label = split_bodies(rows[:, 0], n, n + 1)
-    return dict(v=v, inv_m=inv_m, c_i=c_i, c_j=c_j, normal=normal, c_ri=c_ri, c_rj=c_rj,
-                c_w=c_w, mu=np.full(len(pairs), 0.3), unmin=np.zeros(len(pairs)), label=label)
+    return dict(v=v, inv_m=inv_m, centres=rows, c_i=c_i, c_j=c_j, normal=normal, c_ri=c_ri,
+                c_rj=c_rj, c_w=c_w, mu=np.full(len(pairs), 0.3), unmin=np.zeros(len(pairs)))
 
 
 def solve(p, threads: int):
-    nc = len(p["c_i"])
-    order, start = np.zeros(nc, dtype=np.int64), np.zeros(N_GROUPS + 1, dtype=np.int64)
-    group_interactions(nc, p["c_i"], p["c_j"], p["label"], order, start)
-    v, r = p["v"].copy(), np.zeros((nc, 2))
-    e2, e4, ei = np.zeros((0, 2)), np.zeros((0, 4)), np.zeros(0, dtype=np.int64)
     previous = numba.get_num_threads()
     numba.set_num_threads(threads)
     try:
-        sweeps, change = solve_interactions(
-            v, p["inv_m"], nc, p["c_i"], p["c_j"], p["normal"], p["c_ri"], p["c_rj"], p["c_w"],
-            p["mu"], p["unmin"], r, order, start, 0, ei, ei, e2, e2, e2,
-            np.zeros(0, dtype=np.bool_), e4, e2, e2, e2, ei, np.zeros(N_GROUPS + 1, np.int64),
-            1e-4, 60, True, np.zeros((N_GROUPS, 2)))
+        return solve_contacts(p, tol=1e-4, max_iter=60)
     finally:
         numba.set_num_threads(previous)
-    return v, r, sweeps
 
 
 def test_split_halves_the_grains_and_leaves_the_walls_out():
@@ -66,9 +56,10 @@ def test_groups_are_stable_and_share_no_body():
     p = lattice_problem(12)
     nc = len(p["c_i"])
     order, start = np.zeros(nc, dtype=np.int64), np.zeros(N_GROUPS + 1, dtype=np.int64)
-    group_interactions(nc, p["c_i"], p["c_j"], p["label"], order, start)
+    n_rows = len(p["v"])
+    label = split_bodies(p["centres"][:, 0], n_rows - 1, n_rows)
+    group_interactions(nc, p["c_i"], p["c_j"], label, order, start)
     assert sorted(order) == list(range(nc)) and start[0] == 0 and start[-1] == nc
-    label = p["label"]
     bodies = []
     for g in range(N_GROUPS):
         members = order[start[g]:start[g + 1]]

@@ -11,10 +11,9 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
+from contacts_only import solve_contacts
 from granfrac.nscd.local import delassus_block
 from granfrac.nscd.residual import natural_map_residual
-from granfrac.nscd.blocks import N_GROUPS, group_interactions, split_bodies
-from granfrac.nscd.solver import solve_interactions
 
 ORACLES = Path(__file__).resolve().parents[3] / "shared" / "oracles"
 
@@ -49,26 +48,9 @@ def _engine_problem(data):
     for c in range(nc):
         c_w[c] = delassus_block(inv_m, c_i[c], c_j[c], c_ri[c, 0], c_ri[c, 1], c_rj[c, 0],
                                 c_rj[c, 1], normal[c, 0], normal[c, 1])
-    return dict(v=v, inv_m=inv_m, centres=centres, nc=nc, c_i=c_i, c_j=c_j, normal=normal, c_ri=c_ri,
-                c_rj=c_rj, c_w=c_w, mu=np.ascontiguousarray(data["mu"]), unmin=np.zeros(nc))
-
-
-def _solve(p, tol, max_iter):
-    e2 = np.zeros((0, 2))
-    e4 = np.zeros((0, 4))
-    ei = np.zeros(0, dtype=np.int64)
-    r = np.zeros((p["nc"], 2))
-    n_rows = len(p["v"])
-    block = split_bodies(p["centres"][:, 0], n_rows - 1, n_rows)
-    c_order, c_start = np.zeros(p["nc"], dtype=np.int64), np.zeros(N_GROUPS + 1, dtype=np.int64)
-    group_interactions(p["nc"], p["c_i"], p["c_j"], block, c_order, c_start)
-    b_start = np.zeros(N_GROUPS + 1, dtype=np.int64)
-    sweeps, change = solve_interactions(
-        p["v"], p["inv_m"], p["nc"], p["c_i"], p["c_j"], p["normal"], p["c_ri"], p["c_rj"],
-        p["c_w"], p["mu"], p["unmin"], r, c_order, c_start, 0, ei, ei, e2, e2, e2,
-        np.zeros(0, dtype=np.bool_), e4, e2, e2, e2, ei, b_start, tol, max_iter, True,
-        np.zeros((N_GROUPS, 2)))
-    return r, sweeps
+    return dict(v=v, inv_m=inv_m, centres=centres, nc=nc, c_i=c_i, c_j=c_j, normal=normal,
+                c_ri=c_ri, c_rj=c_rj, c_w=c_w, mu=np.ascontiguousarray(data["mu"]),
+                unmin=np.zeros(nc))
 
 
 def _operator(data):
@@ -97,7 +79,7 @@ def test_gauss_seidel_reaches_the_oracle_residual(name):
     W = _operator(data)
     oracle = natural_map_residual(W, q, data["r"], data["mu"])
     assert oracle < 2e-10
-    r, sweeps = _solve(p, tol=1e-13, max_iter=20000)
+    _, r, sweeps = solve_contacts(p, tol=1e-13, max_iter=20000)
     residual = natural_map_residual(W, q, r.reshape(-1), data["mu"])
     assert residual <= max(oracle, 1e-10), (residual, sweeps)
     assert sweeps < 20000
