@@ -29,7 +29,7 @@ from timing import Timer, timed_kernels
 ROOT = Path(__file__).resolve().parent.parent
 DEMO = Path(__file__).resolve().parent / "out" / "demo"
 KERNELS = ("detect_contacts", "assemble_contacts", "solve_interactions", "world_vertices",
-           "update_rotations", "update_positions", "contact_work", "damping_work")
+           "update_rotations", "update_positions", "contact_work")
 BOND_KERNELS = ("bond_frames", "assemble_bonds", "bond_lengths", "update_bonds")
 
 

@@ -145,24 +145,32 @@ def explicit_bond_impulses(n_bonds, b_kn, b_kt, b_cn, b_ct, b_delta, b_broken, b
 
 
 @njit(cache=True)
-def update_bonds(n_bonds, b_i, b_j, b_normal, b_ri, b_rj, b_l0, b_length, b_kn, b_kt, b_dn_max,
-                 b_dt_max, b_delta, b_broken, b_u0, v, h, theta, out):
-    """End of step: new Δ and the breakage test.
+def update_bonds(n_bonds, b_i, b_j, b_normal, b_ri, b_rj, b_l0, b_length, b_kn, b_kt, b_cn,
+                 b_ct, b_dn_max, b_dt_max, b_delta, b_broken, b_u0, v, h, theta, implicit, out):
+    """End of step: new Δ, the breakage test and the step's bond energies.
 
     b_length (B,) must hold the end-of-step lengths (bond_lengths at the new coordinates);
     u⁺ is taken in the start-of-step frame, as in the sweep. Returns the number of interactions
-    broken now, and fills out (2,) with the elastic energy ½ kn Δn² + ½ kt Δt² of the intact
-    interactions and the elastic energy of those that broke now.
+    broken now, and fills out (3,) with the elastic energy ½ kn Δn² + ½ kt Δt² of the intact
+    interactions, the elastic energy of those that broke now, and the work of the dampers over
+    the step: their impulse -h C u (u⁺ implicit, u⁻ explicit) against ū = θ u⁺ + (1 - θ) u⁻,
+    positive, the energy they take out (nscd.energy).
     """
     n_new = 0
     elastic = 0.0
     released = 0.0
+    damped = 0.0
     for b in range(n_bonds):
         if b_broken[b]:
             continue
-        _, ut = relative_velocity(v, b_i[b], b_j[b], b_ri[b, 0], b_ri[b, 1], b_rj[b, 0],
-                                  b_rj[b, 1], b_normal[b, 0], b_normal[b, 1])
-        b_delta[b, 1] += h * (theta * ut + (1.0 - theta) * b_u0[b, 1])
+        un1, ut1 = relative_velocity(v, b_i[b], b_j[b], b_ri[b, 0], b_ri[b, 1], b_rj[b, 0],
+                                     b_rj[b, 1], b_normal[b, 0], b_normal[b, 1])
+        un0, ut0 = b_u0[b, 0], b_u0[b, 1]
+        un = un1 if implicit else un0
+        ut = ut1 if implicit else ut0
+        damped += h * (b_cn[b] * un * (theta * un1 + (1.0 - theta) * un0)
+                       + b_ct[b] * ut * (theta * ut1 + (1.0 - theta) * ut0))
+        b_delta[b, 1] += h * (theta * ut1 + (1.0 - theta) * ut0)
         b_delta[b, 0] = b_length[b] - b_l0[b]
         energy = 0.5 * (b_kn[b] * b_delta[b, 0] ** 2 + b_kt[b] * b_delta[b, 1] ** 2)
         if b_delta[b, 0] > b_dn_max[b] or abs(b_delta[b, 1]) > b_dt_max[b]:
@@ -173,4 +181,5 @@ def update_bonds(n_bonds, b_i, b_j, b_normal, b_ri, b_rj, b_l0, b_length, b_kn, 
             elastic += energy
     out[0] = elastic
     out[1] = released
+    out[2] = damped
     return n_new

@@ -17,7 +17,7 @@ from granfrac.contact.broad import BroadPhase
 from granfrac.contact.detect import detect_contacts, remap_slots, remember_impulses
 from granfrac.nscd.blocks import N_GROUPS, group_interactions, split_bodies
 from granfrac.nscd.contacts import assemble_contacts
-from granfrac.nscd.energy import contact_work, damping_work
+from granfrac.nscd.energy import contact_work
 from granfrac.nscd.integrate import (free_velocities, kinetic_energy, update_positions,
                                      update_rotations, world_vertices)
 from granfrac.nscd.solver import solve_interactions
@@ -159,7 +159,7 @@ class Engine:
         self.b_start = np.zeros(N_GROUPS + 1, dtype=np.int64)
         group_interactions(n, b.i, b.j, self.block, self.b_order, self.b_start)
         self.n_broken = int(np.count_nonzero(b.broken))
-        self._bond_energy = np.zeros(2)
+        self._bond_energy = np.zeros(3)
         self.energy = dict.fromkeys(ENERGY_TERMS, 0.0)
 
     # -- scene changes ------------------------------------------------------------------------
@@ -232,17 +232,16 @@ class Engine:
         if nbond:
             bk.bond_lengths(nbond, b.i, b.j, self.b_pi, self.b_pj, self.q, self.rot,
                             self.b_length)
-            if p.track_energy:
-                self.energy["dissipated_damping"] += damping_work(
-                    nbond, b.i, b.j, self.b_normal, self.b_ri, self.b_rj, b.cn, b.ct, b.broken,
-                    self.b_u0, self.v, h, theta, p.implicit_bonds)
             n_broken_now = bk.update_bonds(nbond, b.i, b.j, self.b_normal, self.b_ri, self.b_rj,
-                                           b.l0, self.b_length, b.kn, b.kt, b.dn_max, b.dt_max,
-                                           b.delta, b.broken, self.b_u0, self.v, h, theta,
+                                           b.l0, self.b_length, b.kn, b.kt, b.cn, b.ct,
+                                           b.dn_max, b.dt_max, b.delta, b.broken, self.b_u0,
+                                           self.v, h, theta, p.implicit_bonds,
                                            self._bond_energy)
             self.n_broken += n_broken_now
             self.energy["elastic_energy"] = self._bond_energy[0]
             self.energy["released_breakage"] += self._bond_energy[1]
+            if p.track_energy:
+                self.energy["dissipated_damping"] += self._bond_energy[2]
         if p.track_energy:
             friction, shocks, walls = contact_work(nc, self.c_i, self.c_j, self.c_normal,
                                                    self.c_ri, self.c_rj, self.c_r, self.v_start,

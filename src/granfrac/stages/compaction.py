@@ -10,8 +10,8 @@ pentagon has no parallel faces, so translated copies never lie face to face), so
 lets them turn, which the paper's φ = 0.84 needs (docs/model.md). Every ``mix_every`` steps
 the walls stop, the grains get random velocities (normal, of standard deviation
 ``mix_velocity``) and ``mix_steps`` steps are taken with frictionless elastic shocks (e = 1,
-μ = 0), after which every velocity is set to zero (the paper's §3.1). At the target the walls stop, a last mixing cycle
-runs, and a short relaxation removes what overlap the shocks left.
+μ = 0), after which every velocity is set to zero (the paper's §3.1). At the target the walls
+stop, a last mixing cycle runs, and a short relaxation removes what overlap the shocks left.
 """
 
 from __future__ import annotations
