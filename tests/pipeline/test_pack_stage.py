@@ -9,7 +9,9 @@ from shapely.geometry import Polygon
 
 from conftest import invoke, write_config
 from granfrac.cohesion.network import delaunay_pairs, interior_mask
+from granfrac.config import load_config
 from granfrac.io.pack import read_pack
+from granfrac.stages import pack
 from granfrac.state import WALL_BOTTOM, WALL_LEFT, WALL_RIGHT, WALL_TOP
 
 
@@ -38,6 +40,28 @@ def test_solid_fraction_and_aspect_ratio_reach_their_targets(packed_run):
     assert area / (width * height) == pytest.approx(0.78, abs=0.005)
     assert height / width == pytest.approx(1.2, abs=0.01)
     assert pack.attrs["solid_fraction"] == pytest.approx(area / (width * height), rel=1e-9)
+
+
+def test_compaction_progress_counts_wall_moves(tmp_path):
+    """Progress in moves done out of planned (walls at constant speeds: a linear ETA), with
+    φ and its target as fields."""
+    config = load_config(write_config(tmp_path / "small.yaml", {"particles": {"n": 40}}))
+    reports = []
+    pack.run(config, tmp_path / "small",
+             lambda phase, done, total, **fields: reports.append((phase, done, total, fields)))
+    passes, current = [], None
+    for phase, done, total, fields in reports:
+        if phase != "compaction":
+            continue
+        if current is None or done < current[-1][0]:
+            current = []
+            passes.append(current)
+        current.append((done, total, fields))
+    assert passes
+    for moves in passes:
+        assert len({total for _, total, _ in moves}) == 1  # the plan is fixed for a pass
+        assert moves[-1][0] == moves[-1][1]  # and ends done
+        assert all(0.0 < f["phi"] <= f["target"] + 0.01 for _, _, f in moves)
 
 
 def test_compaction_statistics_add_up_over_the_box_adjustments(packed_run):

@@ -33,12 +33,15 @@ def fake_modulus(phi: float, seed: int) -> float:
 def fake_runner(config, run_dir) -> Path:
     """Write load.h5 and report/summary.json as a real run would; raise for FAILING_FRACTION.
 
-    Each call appends a line to ``run_dir/calls``, so that tests can count them.
+    Each call appends a line to ``run_dir/calls``, so that tests can count them, with the
+    number of threads the run's kernels may use.
     """
+    import numba
+
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     with (run_dir / "calls").open("a") as stream:
-        stream.write("call\n")
+        stream.write(f"call threads={numba.get_num_threads()}\n")
     phi = config.compaction.target_solid_fraction
     if phi == FAILING_FRACTION:
         raise RuntimeError(f"synthetic failure at phi = {phi}")
@@ -104,6 +107,7 @@ def test_sweep_runs_every_run_once_then_skips_them(tmp_path, monkeypatch):
         assert row["solver.mean_iterations"] == "1.0"
         assert row["young_modulus_fit.n_points"] == "12"
         assert calls(run_dir) == 1
+        assert (run_dir / "calls").read_text() == "call threads=1\n"  # runs fill the cores
         config = config_from_yaml_text(read_load(run_dir / "load.h5").config_yaml)
         assert config.loading.max_strain == 0.02
         assert config.seed == int(row["seed"])
