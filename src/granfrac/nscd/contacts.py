@@ -9,9 +9,15 @@ start of the step and g* = g + h (1 - θ) u_n(v) the predicted gap:
   ``overlap_relaxation`` β in [0, 1) (0 by default: no push-out velocity, no energy created;
   the pack stage uses a small β so that its packings do not keep the θ-method's impact
   overlaps of up to h (1 - θ) |u_n|);
-- Newton restitution (e > 0): the contact acts once it is predicted closed (g* <= 0), with
-  u_n⁺ >= -e min(u_n⁻, 0). For θ = ½ and e = 1 the end-of-step gap then equals the starting one,
-  so elastic shocks neither gain nor lose energy.
+- Newton restitution (e > 0): the shock acts once free flight would close the gap within the
+  step (g + h u_n⁻ <= 0), with u_n⁺ >= -e min(u_n⁻, 0) and no overlap relaxation (a push-out
+  velocity that elastic shocks then keep would feed kinetic energy in). For θ = ½ and e = 1 the end-of-step gap then equals the starting one, so an
+  elastic shock neither gains nor loses energy and ends apart. A contact that free flight keeps
+  open may still be pushed shut by its neighbours' shocks within the step: it gets the
+  inelastic no-overlap bound u_n⁺ >= -max(g*, 0) / (h θ), which free flight satisfies (an
+  overlapping pair that separates is only kept from closing further). (Testing
+  g* <= 0 instead, Moreau's rule, lets pairs that close in the second half of the step overlap
+  by up to h (1 - θ) |u_n|, and dense elastic mixing then piles overlaps up to 0.02 d.)
 
 The bound is written ``u_n⁺ >= un_min``; ``un_min = -inf`` marks a contact that exerts nothing
 this step. Coulomb friction |r_t| <= μ r_n, r_t opposing u_t⁺ when sliding.
@@ -50,7 +56,10 @@ def assemble_contacts(n_contacts, c_i, c_j, c_normal, c_point, c_gap, q, v, inv_
         un, _ = relative_velocity(v, i, j, rix, riy, rjx, rjy, nx, ny)
         g_star = c_gap[c] + h * (1.0 - theta) * un
         if restitution > 0.0:
-            c_unmin[c] = -restitution * min(un, 0.0) if g_star <= 0.0 else INACTIVE
+            if c_gap[c] + h * un <= 0.0:
+                c_unmin[c] = -restitution * min(un, 0.0)
+            else:
+                c_unmin[c] = -max(g_star, 0.0) / (h * theta)
         else:
             c_unmin[c] = -(1.0 if g_star > 0.0 else relaxation) * g_star / (h * theta)
 

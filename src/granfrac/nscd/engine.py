@@ -178,13 +178,11 @@ class Engine:
 
     # -- the step -----------------------------------------------------------------------------
 
-    def step(self) -> StepStats:
+    def detect(self) -> int:
+        """Broad phase when the Verlet list may have gone stale, then the narrow phase: the
+        contact points within ``params.alert`` of the current positions; return their count."""
         p = self.params
-        h, theta = p.dt, p.theta
         nb = self.n_bodies
-        self.v[nb:, :2] = self.wall_velocity
-        self.v[nb:, 2] = 0.0
-        # Detect: broad phase when the Verlet list may have gone stale, then narrow phase.
         update_rotations(self.q, self.rot)
         world_vertices(self.q, self.rot, self.vertex_offsets, self.vertices, nb,
                        self.world_vertices)
@@ -196,7 +194,16 @@ class Engine:
             p.alert, p.mu_pp, p.mu_pw, self.slot_feature, self.slot_r, self.c_i, self.c_j,
             self.c_normal, self.c_point, self.c_gap, self.c_mu, self.c_feature, self.c_slot,
             self.c_r, self._pair_count)
-        nc = self.n_contacts
+        return self.n_contacts
+
+    def step(self) -> StepStats:
+        p = self.params
+        h, theta = p.dt, p.theta
+        nb = self.n_bodies
+        self.v[nb:, :2] = self.wall_velocity
+        self.v[nb:, 2] = 0.0
+        # Detect: contact points of the candidate pairs.
+        nc = self.detect()
         group_interactions(nc, self.c_i, self.c_j, self.block, self.c_order, self.c_start)
         # Assemble: local frames, Delassus blocks, Signorini bounds, bond constants.
         np.copyto(self.v_start, self.v)
