@@ -51,7 +51,8 @@ def main() -> None:
     scene = load_scene(run_dir, null_progress)
     engine = scene.engine
     if args.from_checkpoint:
-        resume_state(run_dir / "load.h5", engine, Test(width=0.0, height=0.0, top0=0.0))
+        resume_state(run_dir / "load.h5", engine, Test(width=0.0, height=0.0, top0=0.0),
+                     scene.config.loading.snapshot_every)
         print(f"from the checkpoint at step {engine.step_count}")
     drive_walls(engine, scene.config.loading.velocity)
     for _ in range(args.warmup):

@@ -138,13 +138,15 @@ def test_frictionless_and_high_friction_grains_run(packed_run, tmp_path, mu):
     assert stored.attrs["non_converged_steps"] == 0
 
 
-def test_loading_a_thousand_times_faster_is_dynamic(packed_run, loaded_run, tmp_path):
+def test_loading_a_thousand_times_faster_is_dynamic(packed_run, loaded_run, tmp_path, caplog):
     """The paper's speed × 1000: the run stays bounded, but the two walls disagree by more
-    than half the stress (the quasi-static mismatch says so) and the apparent strength is
-    more than twice the quasi-static one."""
+    than half the stress (the quasi-static mismatch says so, and the stage warns) and the
+    apparent strength is more than twice the quasi-static one."""
     stored = load_case(packed_run, tmp_path / "run",
                        {"loading": {"velocity": 2.0e-2, "record_every": 1}})
     assert quasi_static_mismatch(stored.series) > 0.5
+    assert any("not quasi-static at loading.velocity = 0.02" in record.getMessage()
+               for record in caplog.records if record.levelname == "WARNING")
     quasi_static_peak = axial_stress(read_load(loaded_run / "load.h5").series).max()
     assert axial_stress(stored.series).max() > 2 * quasi_static_peak
 

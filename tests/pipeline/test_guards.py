@@ -165,8 +165,15 @@ def test_steps_stopped_at_max_iter_are_counted(few_sweeps):
     assert summary["solver"]["non_converged_steps"] == stopped
 
 
+def max_iter_warnings(output: str) -> list[str]:
+    """The warning lines about steps stopped at solver.max_iter (a load this fast also warns
+    that it is not quasi-static)."""
+    return [line for line in output.splitlines()
+            if line.startswith("warning:") and "stopped at solver.max_iter" in line]
+
+
 def test_too_many_unconverged_steps_end_with_a_warning(few_sweeps):
-    warnings = [line for line in few_sweeps.output.splitlines() if line.startswith("warning:")]
+    warnings = max_iter_warnings(few_sweeps.output)
     assert len(warnings) == 1
     stopped, steps = few_sweeps.trace.converged.count(False), len(few_sweeps.trace.step)
     assert f"{stopped} of {steps} steps" in warnings[0]
@@ -176,4 +183,4 @@ def test_too_many_unconverged_steps_end_with_a_warning(few_sweeps):
 def test_a_converged_run_counts_no_such_step_and_does_not_warn(reference):
     assert all(reference.trace.converged)
     assert read_load(reference.run / "load.h5").attrs["non_converged_steps"] == 0
-    assert "warning:" not in reference.output
+    assert max_iter_warnings(reference.output) == []

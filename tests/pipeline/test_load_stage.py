@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from conftest import few_grains, invoke, with_config, write_config
+from granfrac.config import config_from_yaml_text
 from granfrac.io.bonds import read_bonds
 from granfrac.io.load import read_load
 from granfrac.progress import null_progress
@@ -66,6 +67,39 @@ def test_breakage_is_irreversible(loaded_run):
         assert np.all(later[earlier])
     assert stored.attrs["status"] == "finished"
     assert stored.attrs["stop_reason"] in ("stress_drop", "max_strain")
+
+
+DISSIPATION_TERMS = ("dissipated_friction", "dissipated_shocks", "dissipated_damping",
+                     "released_breakage")
+
+
+def test_energy_balance_closes_at_every_record(loaded_run):
+    """The walls' work W goes into kinetic energy, the bonds' elastic energy, friction, shocks,
+    dampers and the elastic energy of the interactions that broke (nscd.energy); the sample
+    starts at rest, so its kinetic energy is all gained (the recorded closure, which subtracts
+    the initial kinetic energy, agrees).
+
+    Tolerance: with θ = 1/2 the split is exact for the impulses the sweep applied; what no term
+    books is the rest of each impulse that the sweep left unsolved, at most about solver.tol of
+    it (the sweep stops when the impulses change by less than tol, relative), doing work on the
+    relative motion. Summed over the steps that is about tol × the work all impulses did, of the
+    order of W, so the balance must close within a few tol × W: 3 tol × W is allowed (measured
+    here: 1.1–1.3 tol at the first record, where the walls have barely started to push, then
+    below 0.6 tol). A dissipation may dip below zero by up to tol × W (an unsolved contact
+    impulse can give back a little energy), never more."""
+    stored = read_load(loaded_run / "load.h5")
+    series = stored.series
+    tol = config_from_yaml_text(stored.config_yaml).solver.tol
+    work = series["work_walls"]
+    assert np.all(work > 0)
+    spent = (series["kinetic_energy"] + series["elastic_energy"]
+             + sum(series[name] for name in DISSIPATION_TERMS))
+    assert np.all(np.abs(work - spent) <= 3 * tol * work)
+    for name in DISSIPATION_TERMS:
+        assert np.all(series[name] >= -tol * work), name
+    # The closure the stage records is this balance.
+    np.testing.assert_allclose(series["energy_closure"], (work - spent) / work, rtol=0,
+                               atol=1e-12)
 
 
 class Interrupt(Exception):

@@ -5,6 +5,10 @@
 0.6 ε_p, a parabolic softening to the peak at ε_p (zero slope there), a sharp drop, then a slow
 decline. The top and bottom walls differ by a known share, and much more below 5% of the peak,
 where the quasi-static check must not look. Everything is written with the real writers.
+
+A second run, ``unsteady_run``, differs in three ways: its walls differ by more than the
+quasi-static limit, no snapshot lies near the peak, and its bonds.h5 records the contact state
+at bonding.
 """
 
 from __future__ import annotations
@@ -14,12 +18,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from click.testing import CliRunner
 from scipy.spatial import Delaunay
 
+from granfrac.cli import cli
 from granfrac.config import Config
 from granfrac.io.bonds import write_bonds
 from granfrac.io.load import Snapshot, write_load
 from granfrac.io.pack import write_pack
+from granfrac.report.summary import CONTACT_STATE_ATTRS
 from granfrac.state import POLYGON, WALL_BOTTOM, WALL_TOP, BondSet, Bodies, box_walls
 
 MODULUS = 0.35  # E_M / E of the linear part
@@ -30,6 +37,10 @@ MISMATCH = 0.04  # |σ_top − σ_bottom| / σ at the peak, the largest before i
 BROKEN_AT_PEAK, BROKEN_FINAL = 0.02, 0.15
 N_RECORDS_TO_PEAK = 200
 SNAPSHOT_SHARES = (0.25, 0.9, 1.0)  # of the peak strain; a fourth snapshot at the end
+UNSTEADY_MISMATCH = 0.12  # of the peak stress at the peak: above the 5% limit
+UNSTEADY_SHARES = (0.25, 0.9)  # no snapshot at the peak
+CONTACT_ATTRS = {"contact_touching_share": 0.22, "contact_near_share": 0.41,
+                 "contact_points_per_grain": 3.1, "rattler_share": 0.04}
 COLUMNS, ROWS = 6, 8
 SEED = 7
 WALL_TIME_S, MEAN_ITERATIONS, MAX_RESIDUAL, NON_CONVERGED = 12.5, 37.0, 3e-5, 2
@@ -105,8 +116,13 @@ def delaunay_bonds(bodies: Bodies) -> BondSet:
                    dn_max=5e-3 * l0, dt_max=5e-3 * l0)
 
 
-def write_synthetic_run(run_dir: Path) -> SyntheticRun:
-    """Write pack.h5, bonds.h5 and load.h5 of the synthetic run into ``run_dir``."""
+def write_synthetic_run(run_dir: Path, mismatch: float = MISMATCH,
+                        snapshot_shares: tuple = SNAPSHOT_SHARES,
+                        bond_attrs: dict | None = None) -> SyntheticRun:
+    """Write pack.h5, bonds.h5 and load.h5 of the synthetic run into ``run_dir``: the walls
+    differ by ``mismatch`` at the peak, snapshots at ``snapshot_shares`` of the peak strain and
+    at the end, ``bond_attrs`` added to those of bonds.h5."""
+    bond_attrs = bond_attrs or {}
     rng = np.random.default_rng(SEED)
     config_yaml = Config(name="synthetic", seed=SEED).to_yaml()
     bodies = pentagon_bodies(rng)
@@ -120,12 +136,12 @@ def write_synthetic_run(run_dir: Path) -> SyntheticRun:
                        "aspect_ratio": height / width})
     bonds = delaunay_bonds(bodies)
     bonds_path = write_bonds(run_dir / "bonds.h5", bonds, loading_walls, config_yaml, SEED, pack,
-                             {"coordination": 2 * (bonds.n // 2) / n})
+                             {"coordination": 2 * (bonds.n // 2) / n, **bond_attrs})
 
     d_strain = PEAK_STRAIN / N_RECORDS_TO_PEAK
     strain = d_strain * np.arange(int(1.6 * N_RECORDS_TO_PEAK) + 1)
     stress = curve(strain)
-    skew = MISMATCH / 2 * np.minimum(strain / PEAK_STRAIN, 1.0)
+    skew = mismatch / 2 * np.minimum(strain / PEAK_STRAIN, 1.0)
     skew[stress < 0.05 * PEAK_STRESS] = 0.3  # seating noise, below the 10% threshold
     broken_fraction = broken_share(strain)
     step = 100.0 * np.arange(strain.size)
@@ -138,7 +154,7 @@ def write_synthetic_run(run_dir: Path) -> SyntheticRun:
     }
 
     order = rng.permutation(bonds.n)  # the order in which interactions break
-    records = [int(round(share * N_RECORDS_TO_PEAK)) for share in SNAPSHOT_SHARES]
+    records = [int(round(share * N_RECORDS_TO_PEAK)) for share in snapshot_shares]
     records.append(strain.size - 1)
     snapshots, broken_sets = [], []
     for r in records:
@@ -162,10 +178,12 @@ def write_synthetic_run(run_dir: Path) -> SyntheticRun:
         "coordination": 2 * (bonds.n // 2) / n, "young_modulus": MODULUS,
         "peak_stress": PEAK_STRESS, "peak_strain": PEAK_STRAIN,
         "broken_fraction_at_peak": BROKEN_AT_PEAK, "broken_fraction_final": BROKEN_FINAL,
-        "steps": attrs["steps"], "wall_time_s": WALL_TIME_S, "quasi_static_mismatch": MISMATCH,
+        "steps": attrs["steps"], "wall_time_s": WALL_TIME_S, "quasi_static_mismatch": mismatch,
         "solver.mean_iterations": MEAN_ITERATIONS, "solver.max_residual": MAX_RESIDUAL,
         "solver.non_converged_steps": NON_CONVERGED,
     }
+    expected.update({f"contact_state.{key}": bond_attrs[name]
+                     for key, name in CONTACT_STATE_ATTRS.items() if name in bond_attrs})
     return SyntheticRun(run_dir, n, bonds.n, strain, stress, records, broken_sets, expected)
 
 
@@ -194,6 +212,29 @@ def _snapshot(bodies, bonds, center, broken, r, series, wall_point) -> Snapshot:
 def synthetic_run(tmp_path_factory) -> SyntheticRun:
     """The synthetic run folder, written once for the whole session."""
     return write_synthetic_run(tmp_path_factory.mktemp("synthetic_run"))
+
+
+@pytest.fixture(scope="session")
+def unsteady_run(tmp_path_factory) -> SyntheticRun:
+    """The run loaded too fast, without a snapshot at the peak, with the contact state."""
+    return write_synthetic_run(tmp_path_factory.mktemp("unsteady_run"), UNSTEADY_MISMATCH,
+                               UNSTEADY_SHARES, CONTACT_ATTRS)
+
+
+@dataclass
+class Reported:
+    """A synthetic run after ``granfrac report``, and what the command printed."""
+
+    run: SyntheticRun
+    output: str
+
+
+@pytest.fixture(scope="session")
+def unsteady_report(unsteady_run) -> Reported:
+    """``granfrac report`` on the unsteady run."""
+    result = CliRunner().invoke(cli, ["report", str(unsteady_run.path)])
+    assert result.exit_code == 0, result.output
+    return Reported(unsteady_run, result.output)
 
 
 @pytest.fixture(scope="session")

@@ -40,6 +40,16 @@ def test_broken_maps_show_more_red_as_the_test_goes_on(reported_run):
     assert counts[1] < counts[3] and counts[2] < counts[3]
 
 
+def test_a_stage_without_a_snapshot_has_a_panel_without_a_map(unsteady_report):
+    """The unsteady run has no snapshot at the peak: panel III holds its title only."""
+    image = imread(unsteady_report.run.path / "report" / "broken_maps.png")[..., :3]
+    ink = image.mean(axis=2) < 0.9
+    columns = np.array_split(ink[image.shape[0] // 4:], 4, axis=1)  # below the titles
+    shares = [part.mean() for part in columns]
+    assert shares[2] == 0.0
+    assert min(shares[0], shares[1], shares[3]) > 0.05  # grains drawn
+
+
 def test_rose_shares_sum_to_one_and_fold_opposite_normals():
     angle = np.array([0.1, 0.1 + np.pi, -np.pi + 0.1, 1.0, 3.0])
     shares = rose_shares(angle)

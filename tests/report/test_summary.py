@@ -12,11 +12,13 @@ from granfrac.io.bonds import read_bonds
 from granfrac.io.load import read_load
 from granfrac.io.pack import read_pack
 from granfrac.report.fit import HIGH_SHARE, LOW_SHARE, RULE, fit_window, fit_young_modulus
-from granfrac.report.summary import quasi_static_mismatch, select_stages, summarize
+from granfrac.report.summary import (AT_PEAK_SHARE, CONTACT_STATE_ATTRS, JUST_BEFORE_SHARE,
+                                     select_stages, summarize)
 
 SUMMARY_KEYS = {"n_particles", "solid_fraction", "coordination", "young_modulus", "peak_stress",
                 "peak_strain", "broken_fraction_at_peak", "broken_fraction_final", "steps",
-                "wall_time_s", "quasi_static_mismatch", "solver", "young_modulus_fit"}
+                "wall_time_s", "quasi_static_mismatch", "solver", "young_modulus_fit",
+                "contact_state", "warnings"}
 
 
 def noisy_curve(slope: float, noise: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -101,13 +103,6 @@ def test_fit_with_too_few_records_is_undefined():
     assert fit.n_points == 1
 
 
-def test_quasi_static_mismatch_ignores_records_below_ten_percent_of_the_peak():
-    sigma = np.array([0.01, 0.05, 0.5, 1.0, 0.3])
-    skew = np.array([0.9, 0.9, 0.02, 0.03, 0.5])  # large before 10% and after the peak only
-    series = {"stress_top": sigma * (1 + skew), "stress_bottom": sigma * (1 - skew)}
-    assert quasi_static_mismatch(series) == pytest.approx(0.06, rel=1e-12)
-
-
 def _flat(summary: dict) -> dict:
     """One level of nesting flattened: ``solver.mean_iterations``."""
     flat = {}
@@ -132,6 +127,31 @@ def test_summary_json_has_every_key_with_the_run_s_values(reported_run):
         assert flat[key] == pytest.approx(value, rel=1e-9), key
     assert isinstance(summary["steps"], int)
     assert isinstance(summary["solver"]["non_converged_steps"], int)
+    # Walls within 4% of the peak stress: quasi-static. A bonds.h5 without the contact state.
+    assert summary["warnings"] == []
+    assert summary["contact_state"] == dict.fromkeys(CONTACT_STATE_ATTRS)
+
+
+def unsteady_summary(run) -> dict:
+    return json.loads((run.path / "report" / "summary.json").read_text())
+
+
+def test_summary_json_copies_the_contact_state_from_bonds_h5(unsteady_report):
+    summary = unsteady_summary(unsteady_report.run)
+    expected = unsteady_report.run.expected
+    assert summary["contact_state"] == {key: expected[f"contact_state.{key}"]
+                                        for key in CONTACT_STATE_ATTRS}
+
+
+def test_report_warns_of_a_test_loaded_too_fast_in_summary_json_and_on_stderr(unsteady_report):
+    summary = unsteady_summary(unsteady_report.run)
+    mismatch = unsteady_report.run.expected["quasi_static_mismatch"]
+    assert summary["quasi_static_mismatch"] == pytest.approx(mismatch, rel=1e-9)
+    (warning,) = summary["warnings"]
+    assert f"{mismatch:.1%} of the peak stress" in warning
+    # 2e-5 (the default speed) × 0.05 / 0.12 = 8.3e-6, rounded down to 5e-6.
+    assert "loading.velocity = 2e-05" in warning and "loading.velocity <= 5e-06" in warning
+    assert f"warning: {warning}" in unsteady_report.output.splitlines()
 
 
 def test_summarize_reads_only_files(synthetic_run):
@@ -150,13 +170,13 @@ def test_summarize_reads_only_files(synthetic_run):
     assert not math.isnan(summary["quasi_static_mismatch"])
 
 
-def test_stages_are_the_nearest_snapshots_with_their_stress(synthetic_run):
+def test_stages_are_the_snapshots_in_their_windows_with_their_stress(synthetic_run):
     load = read_load(synthetic_run.path / "load.h5")
     stages = select_stages(load.series, load.snapshots)
-    # Snapshots at 0.25, 0.9, 1.0 of the peak strain and at the end; the targets 0.5, 0.9, 1.0
-    # pick snapshots 0, 1 and 2, and the last stage is the last snapshot.
+    # Snapshots at 0.25, 0.9 and 1.0 of the peak strain and at the end (1.6).
     assert [stage.snapshot for stage in stages] == [0, 1, 2, 3]
     assert [stage.label for stage in stages] == ["I", "II", "III", "IV"]
+    assert [stage.share for stage in stages] == pytest.approx([0.25, 0.9, 1.0, 1.6], rel=1e-12)
     for stage, record in zip(stages, synthetic_run.snapshot_records):
         assert stage.strain == pytest.approx(synthetic_run.strain[record], rel=1e-12)
         assert stage.stress == pytest.approx(synthetic_run.stress[record], rel=1e-12)
@@ -167,15 +187,82 @@ class _Snap:
         self.step, self.strain = step, strain
 
 
-def test_coarse_snapshots_still_give_four_distinct_stages_in_order():
-    # As a short run writes them: every 1000 steps, and at the stop just after the peak.
-    strain = np.linspace(0.0, 4.84e-3, 485)
-    series = {"step": 10.0 * np.arange(485), "strain": strain,
-              "stress_top": np.where(strain < 4.4e-3, strain, 0.0),
-              "stress_bottom": np.where(strain < 4.4e-3, strain, 0.0)}
-    snapshots = [_Snap(1000 * k, strain[100 * k]) for k in range(1, 5)] + [_Snap(4840, strain[-1])]
+PEAK_RECORD = 439
+
+
+def rise_and_drop(drop_to: float = 0.0):
+    """485 records, every 10 steps, of strain 1e-5 apart: the stress rises as the strain up to
+    the peak at record PEAK_RECORD, then falls at once to ``drop_to`` × the peak."""
+    strain = 1e-5 * np.arange(485)
+    stress = np.where(np.arange(485) <= PEAK_RECORD, strain, drop_to * strain[PEAK_RECORD])
+    return {"step": 10.0 * np.arange(485), "strain": strain, "stress_top": stress,
+            "stress_bottom": stress}
+
+
+def snapshots_at(series, records) -> list[_Snap]:
+    """Snapshots taken at ``records``."""
+    return [_Snap(int(series["step"][r]), float(series["strain"][r])) for r in records]
+
+
+def assert_truthful(stages, series, snapshots) -> None:
+    """Each stage shown lies where its name says, its share is its strain / the peak strain,
+    and no two stages share a snapshot."""
+    stress = 0.5 * (series["stress_top"] + series["stress_bottom"])
+    peak = int(np.argmax(stress))
+    peak_step, peak_strain, peak_stress = series["step"][peak], series["strain"][peak], stress[peak]
+    shown = [stage for stage in stages if stage.snapshot is not None]
+    assert len({stage.snapshot for stage in shown}) == len(shown)
+    for stage in shown:
+        snap = snapshots[stage.snapshot]
+        assert stage.share == pytest.approx(snap.strain / peak_strain, rel=1e-12)
+        before, after = snap.step < peak_step, snap.step > peak_step
+        in_window = {
+            "I": before,
+            "II": before and stage.share >= JUST_BEFORE_SHARE,
+            "III": (abs(stage.share - 1) <= AT_PEAK_SHARE
+                    and stage.stress >= (1 - AT_PEAK_SHARE) * peak_stress),
+            "IV": after,
+        }[stage.label]
+        assert in_window, stage
+
+
+def test_coarse_snapshots_leave_out_the_peak_rather_than_mislabel_one():
+    """As a short run writes them: every 1000 steps, and at the stop after the peak. The nearest
+    snapshot to the peak is at 0.91 of its strain: it is (II), not (III), and no snapshot is
+    after the peak but the last."""
+    series = rise_and_drop()
+    snapshots = snapshots_at(series, [100, 200, 300, 400, 484])
     stages = select_stages(series, snapshots)
-    # Snapshots at strains 1, 2, 3, 4 and 4.84 (e-3), peak at 4.39e-3: the nearest to 0.5, 0.9
-    # and 1.0 of the peak strain would be snapshots 1, 3 and 3; each stage takes the nearest
-    # of the snapshots after the previous one that leave room for the later stages.
-    assert [stage.snapshot for stage in stages] == [1, 2, 3, 4]
+    assert [stage.snapshot for stage in stages] == [1, 3, None, 4]
+    assert [round(stage.share, 3) for stage in stages if stage.share] == [0.456, 0.911, 1.103]
+    assert stages[2].window == f"within {AT_PEAK_SHARE:.0%} of the peak"
+    assert_truthful(stages, series, snapshots)
+
+
+def test_the_snapshot_at_the_peak_record_is_stage_three():
+    series = rise_and_drop()
+    snapshots = snapshots_at(series, [100, 200, 300, 400, PEAK_RECORD, 484])
+    stages = select_stages(series, snapshots)
+    assert [stage.snapshot for stage in stages] == [1, 3, 4, 5]
+    assert stages[2].share == 1.0 and stages[2].stress == pytest.approx(4.39e-3)
+    assert_truthful(stages, series, snapshots)
+
+
+def test_a_snapshot_just_after_a_sudden_drop_is_not_at_the_peak():
+    """1% past the peak strain, but the stress has fallen to 60%: after the peak, not at it."""
+    series = rise_and_drop(drop_to=0.6)
+    snapshots = snapshots_at(series, [200, PEAK_RECORD + 4])
+    stages = select_stages(series, snapshots)
+    assert [stage.snapshot for stage in stages] == [0, None, None, 1]
+    assert_truthful(stages, series, snapshots)
+
+
+def test_stages_stay_truthful_whatever_the_snapshots():
+    rng = np.random.default_rng(1)
+    series = rise_and_drop(drop_to=0.7)
+    for _ in range(200):
+        records = rng.choice(485, size=rng.integers(1, 9), replace=False)
+        if rng.random() < 0.5:  # as the load stage takes one there
+            records = np.union1d(records, [PEAK_RECORD])
+        snapshots = snapshots_at(series, np.sort(records))
+        assert_truthful(select_stages(series, snapshots), series, snapshots)

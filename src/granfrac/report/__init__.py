@@ -3,15 +3,18 @@
 ``run(run_dir)`` reads ``pack.h5``, ``bonds.h5`` and ``load.h5`` and writes into
 ``run_dir/report/``: ``stress_strain.png`` (the paper's Fig. 4a), ``broken_maps.png``
 (Fig. 4b), ``orientations.png`` (Fig. 3) and ``summary.json``. summary.json is written last, so
-that its presence means the report is complete.
+that its presence means the report is complete. Its warnings (a test loaded too fast to be
+quasi-static) also go to the ``granfrac`` logger, which the command line prints.
 """
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import numpy as np
 
+from granfrac.curve import axial_stress, peak_index
 from granfrac.errors import InputFileError
 from granfrac.io.bonds import read_bonds
 from granfrac.io.load import read_load
@@ -20,10 +23,11 @@ from granfrac.progress import Progress, null_progress
 from granfrac.report import figures
 from granfrac.report.fit import fit_young_modulus
 from granfrac.report.outlines import grain_outlines, split_outlines
-from granfrac.report.summary import (axial_stress, peak_index, select_stages, summarize,
-                                     write_summary)
+from granfrac.report.summary import select_stages, summarize, write_summary
 
 REPORT_DIR = "report"
+
+logger = logging.getLogger(__name__)
 
 
 def run(run_dir: str | Path, progress: Progress = null_progress) -> Path:
@@ -36,40 +40,48 @@ def run(run_dir: str | Path, progress: Progress = null_progress) -> Path:
     load = read_load(run_dir / "load.h5")
     if not load.snapshots:
         raise InputFileError(f"{run_dir / 'load.h5'}: holds no snapshot to map")
+    summary = summarize(pack, bonds, load)
+    for warning in summary["warnings"]:
+        logger.warning(warning)
     stages = select_stages(load.series, load.snapshots)
-    _draw_curve(load.series, stages, out / "stress_strain.png")
+    _draw_curve(load.series, stages, summary["contact_state"], out / "stress_strain.png")
     progress("report", 1, 4)
     _draw_maps(pack.bodies, bonds, load, stages, out / "broken_maps.png")
     progress("report", 2, 4)
     _draw_orientations(pack.bodies, bonds.bonds, load.snapshots, out / "orientations.png")
     progress("report", 3, 4)
-    write_summary(summarize(pack, bonds, load), out / "summary.json")
+    write_summary(summary, out / "summary.json")
     progress("report", 4, 4)
     return out
 
 
-def _draw_curve(series: dict, stages: list, path: Path) -> None:
+def _draw_curve(series: dict, stages: list, contact_state: dict, path: Path) -> None:
     fit = fit_young_modulus(series["strain"], axial_stress(series))
-    figures.plot_stress_strain(series, fit, stages, path)
+    figures.plot_stress_strain(series, fit, stages, contact_state, path)
 
 
 def _draw_maps(bodies, bonds, load, stages: list, path: Path) -> None:
-    outlines, segments, walls = [], [], []
-    active = np.asarray(bonds.walls.active, dtype=bool)
-    for stage in stages:
-        snapshot = load.snapshots[stage.snapshot]
-        vertices, offsets = grain_outlines(bodies, snapshot.center, snapshot.angle)
-        outlines.append(split_outlines(vertices, offsets))
-        broken = np.asarray(snapshot.broken, dtype=bool)
-        segments.append(np.stack((snapshot.center[bonds.bonds.i[broken]],
-                                  snapshot.center[bonds.bonds.j[broken]]), axis=1))
-        walls.append(wall_segments(snapshot.wall_point[active], bonds.walls.normal[active],
-                                   vertices))
+    maps = [None if stage.snapshot is None
+            else stage_map(bodies, bonds, load.snapshots[stage.snapshot]) for stage in stages]
     stress = axial_stress(load.series)
     i_peak = peak_index(stress)
-    figures.plot_broken_maps(outlines, segments, walls, stages,
+    figures.plot_broken_maps(maps, stages,
                              (float(load.series["strain"][i_peak]), float(stress[i_peak])),
                              bonds.bonds.n, path)
+
+
+def stage_map(bodies, bonds, snapshot) -> figures.StageMap:
+    """The grains, broken interactions and loading walls of a snapshot, as the maps draw them.
+
+    bodies : the grains' shapes (pack.h5). bonds : the BondsFile.
+    """
+    vertices, offsets = grain_outlines(bodies, snapshot.center, snapshot.angle)
+    broken = np.asarray(snapshot.broken, dtype=bool)
+    segments = np.stack((snapshot.center[bonds.bonds.i[broken]],
+                         snapshot.center[bonds.bonds.j[broken]]), axis=1)
+    active = np.asarray(bonds.walls.active, dtype=bool)
+    walls = wall_segments(snapshot.wall_point[active], bonds.walls.normal[active], vertices)
+    return figures.StageMap(split_outlines(vertices, offsets), segments, walls)
 
 
 def _draw_orientations(bodies, bonds, snapshots: list, path: Path) -> None:

@@ -8,13 +8,15 @@ that they can be drawn from worker threads and never open a window.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 from matplotlib.collections import LineCollection, PolyCollection
 from matplotlib.figure import Figure
 
+from granfrac.curve import axial_stress
 from granfrac.report.fit import ModulusFit
-from granfrac.report.summary import Stage, axial_stress
+from granfrac.report.summary import Stage
 
 DPI = 120
 ROSE_BINS = 36
@@ -31,13 +33,15 @@ def save(fig: Figure, path: Path) -> Path:
 
 
 def plot_stress_strain(
-    series: dict[str, np.ndarray], fit: ModulusFit, stages: list[Stage], path: Path
+    series: dict[str, np.ndarray], fit: ModulusFit, stages: list[Stage], contact_state: dict,
+    path: Path,
 ) -> Path:
     """Axial stress against strain with the share of broken interactions (paper's Fig. 4a).
 
     series : the records of load.h5; ``strain``, ``stress_top``, ``stress_bottom`` (in units of
     the paste's E) and ``broken_fraction`` are drawn. The E_M line is drawn over the strains it
-    was fitted on; the stages of the maps are marked on the curve.
+    was fitted on; the stages of the maps that a snapshot shows are marked on the curve.
+    contact_state : summary.json's, told under the title when bonds.h5 has it.
     """
     strain, broken_fraction = series["strain"], series["broken_fraction"]
     stress_top, stress_bottom = series["stress_top"], series["stress_bottom"]
@@ -51,7 +55,7 @@ def plot_stress_strain(
         x = np.array([fit.strain_min, fit.strain_max])
         ax.plot(x, fit.slope * x + fit.intercept, color="black", ls="--", lw=2.2,
                 label=f"linear fit, $E_M/E$ = {fit.slope:.3g} ($R^2$ = {fit.r2:.3f})")
-    for stage in stages:
+    for stage in (stage for stage in stages if stage.snapshot is not None):
         ax.plot(stage.strain, stage.stress, "o", color=RED, ms=6, zorder=5)
         ax.annotate(stage.label, (stage.strain, stage.stress), textcoords="offset points",
                     xytext=(-6, 8), ha="right", color=RED, fontweight="bold")
@@ -70,14 +74,44 @@ def plot_stress_strain(
 
     handles = ax.get_legend_handles_labels()[0] + share.get_legend_handles_labels()[0]
     ax.legend(handles=handles, loc="upper left", fontsize="small", framealpha=0.9)
-    ax.set_title("Uniaxial compression: stress–strain curve (I–IV: maps of broken interactions)")
+    title = "Uniaxial compression: stress–strain curve (I–IV: maps of broken interactions)"
+    caption = contact_state_line(contact_state)
+    if caption is None:
+        ax.set_title(title)
+    else:
+        ax.set_title(f"{title}\n{caption}", fontsize="medium")
     return save(fig, path)
 
 
+def contact_state_line(contact_state: dict) -> str | None:
+    """One line on the contacts when the bonds were set, e.g. "at bonding: 22% of bonded pairs
+    touching, 41% within 1e-3 d, 3.1 contact points per grain, 4% rattlers"; None when bonds.h5
+    did not record them. contact_state : summary.json's."""
+    parts = [
+        ("{:.0%} of bonded pairs touching", contact_state["touching_share"]),
+        ("{:.0%} within 1e-3 d", contact_state["near_share"]),
+        ("{:.2g} contact points per grain", contact_state["contact_points_per_grain"]),
+        ("{:.0%} rattlers", contact_state["rattler_share"]),
+    ]
+    shown = [text.format(value) for text, value in parts if value is not None]
+    return "at bonding: " + ", ".join(shown) if shown else None
+
+
+class StageMap(NamedTuple):
+    """What the map of one stage draws.
+
+    outlines : one (m, 2) world polygon per grain. segments : (k, 2, 2) segments joining the
+    centres of the broken interactions' grains. walls : (w, 2, 2) segments of the walls that
+    load the sample.
+    """
+
+    outlines: list[np.ndarray]
+    segments: np.ndarray
+    walls: np.ndarray
+
+
 def plot_broken_maps(
-    outlines: list[list[np.ndarray]],
-    segments: list[np.ndarray],
-    walls: list[np.ndarray],
+    maps: list[StageMap | None],
     stages: list[Stage],
     peak: tuple[float, float],
     n_interactions: int,
@@ -85,31 +119,33 @@ def plot_broken_maps(
 ) -> Path:
     """The sample at each stage with its broken interactions in red (paper's Fig. 4b).
 
-    outlines : per stage, one (m, 2) world polygon per grain.
-    segments : per stage, (k, 2, 2) segments joining the centres of the broken interactions'
-        grains. walls : per stage, (w, 2, 2) segments of the walls that load the sample.
+    maps : per stage, its map, or None when no snapshot shows it: the panel says so.
     peak : (strain, stress) of the peak, to compare the stages with.
     n_interactions : total number of cohesive interactions, for the share.
     """
     fig = Figure(figsize=(15.0, 5.6), layout="compressed")
     axes = fig.subplots(1, len(stages))
-    for ax, polygons, lines, plates, stage in zip(np.atleast_1d(axes), outlines, segments,
-                                                  walls, stages):
+    for ax, stage_map, stage in zip(np.atleast_1d(axes), maps, stages):
+        ax.set_axis_off()
+        if stage_map is None:
+            ax.set_title(f"({stage.label}) {stage.name}\nno snapshot {stage.window}\n"
+                         "(a smaller loading.snapshot_every takes more)", fontsize="medium")
+            continue
         # Outlines help to tell grains apart in small samples; in large ones they are all ink.
-        edges = 0.3 if len(polygons) <= OUTLINED_GRAINS else 0.0
-        ax.add_collection(PolyCollection(polygons, facecolors=GREY, edgecolors="0.6",
+        edges = 0.3 if len(stage_map.outlines) <= OUTLINED_GRAINS else 0.0
+        ax.add_collection(PolyCollection(stage_map.outlines, facecolors=GREY, edgecolors="0.6",
                                          linewidths=edges))
-        ax.add_collection(LineCollection(plates, colors="0.2", linewidths=3.0))
-        ax.add_collection(LineCollection(lines, colors=RED, linewidths=1.2))
+        ax.add_collection(LineCollection(stage_map.walls, colors="0.2", linewidths=3.0))
+        ax.add_collection(LineCollection(stage_map.segments, colors=RED, linewidths=1.2))
         ax.autoscale_view()
         ax.set_aspect("equal")
-        ax.set_axis_off()
-        share = len(lines) / n_interactions if n_interactions else 0.0
-        ax.set_title(f"({stage.label}) {stage.name}\nε = {stage.strain:.2e}, "
-                     f"σ/E = {stage.stress:.2e}\nbroken: {len(lines)} ({share:.1%})",
-                     fontsize="medium")
-    fig.suptitle("Broken cohesive interactions (red) at four stages of the compression "
-                 f"(peak: ε = {peak[0]:.2e}, σ/E = {peak[1]:.2e}); dark bars: loading walls",
+        n_broken = len(stage_map.segments)
+        share = n_broken / n_interactions if n_interactions else 0.0
+        ax.set_title(f"({stage.label}) {stage.name}\nε = {stage.strain:.2e} "
+                     f"= {stage.share:.2f} ε_peak, σ/E = {stage.stress:.2e}\n"
+                     f"broken: {n_broken} ({share:.1%})", fontsize="medium")
+    fig.suptitle("Broken cohesive interactions (red) at stages of the compression "
+                 f"(peak: ε_peak = {peak[0]:.2e}, σ/E = {peak[1]:.2e}); dark bars: loading walls",
                  fontsize="large")
     return save(fig, path)
 

@@ -1,7 +1,8 @@
 """The numbers of a run, from its files: summary.json (DESIGN §5) and the stages that the maps show.
 
 The axial stress of a record is the mean of the stresses on the top and bottom walls
-(compression positive, force / initial sample width); the peak is its first largest value.
+(compression positive, force / initial sample width); the peak is its first largest value
+(granfrac.curve).
 """
 
 from __future__ import annotations
@@ -13,54 +14,62 @@ from pathlib import Path
 
 import numpy as np
 
-from granfrac.report.fit import LOW_SHARE, fit_young_modulus
+from granfrac.config import config_from_yaml_text
+from granfrac.curve import axial_stress, peak_index, quasi_static_mismatch, quasi_static_warning
+from granfrac.report.fit import fit_young_modulus
 
-# Where the broken-interaction maps are taken (paper's Fig. 4b), as fractions of the peak strain;
-# the last stage is the last snapshot, after the peak.
-STAGE_STRAIN_SHARES = (0.5, 0.9, 1.0)
-STAGE_NAMES = ("before the peak", "just before the peak", "at the peak", "after the peak")
+# The stages of the broken-interaction maps (the paper's Fig. 4b), each a window of the curve in
+# which a snapshot must lie to show it, s = ε / ε_peak its strain as a share of the peak strain:
+# (I) before the peak: the snapshot before the peak nearest to s = EARLY_SHARE;
+# (II) just before the peak: the snapshot before the peak with s >= JUST_BEFORE_SHARE nearest
+#     to s = LATE_SHARE;
+# (III) at the peak: the snapshot nearest the peak within AT_PEAK_SHARE of its strain, with a
+#     stress within AT_PEAK_SHARE of the peak stress (the stress may drop at once after it);
+# (IV) after the peak: the last snapshot after the peak.
+EARLY_SHARE = 0.5
+JUST_BEFORE_SHARE = 0.75
+LATE_SHARE = 0.9
+AT_PEAK_SHARE = 0.02
 STAGE_LABELS = ("I", "II", "III", "IV")
+STAGE_NAMES = ("before the peak", "just before the peak", "at the peak", "after the peak")
+STAGE_WINDOWS = ("before the peak", f"from {JUST_BEFORE_SHARE:g} ε_peak to the peak",
+                 f"within {AT_PEAK_SHARE:.0%} of the peak", "after the peak")
+
+# summary.json's ``contact_state`` keys and the bonds.h5 attributes they copy.
+CONTACT_STATE_ATTRS = {"touching_share": "contact_touching_share",
+                       "near_share": "contact_near_share",
+                       "contact_points_per_grain": "contact_points_per_grain",
+                       "rattler_share": "rattler_share"}
 
 
 @dataclass(frozen=True)
 class Stage:
-    """A snapshot shown on the maps: its index in the load file, and where it is on the curve."""
+    """A stage of the maps and the snapshot that shows it: its index in the load file and where
+    it lies on the curve, ``share`` its strain / the peak strain. ``snapshot`` (and the
+    numbers) are None when no snapshot lies in the stage's ``window``."""
 
     label: str
     name: str
-    snapshot: int
-    strain: float
-    stress: float
+    window: str
+    snapshot: int | None = None
+    strain: float | None = None
+    stress: float | None = None
+    share: float | None = None
 
 
-def axial_stress(series: dict[str, np.ndarray]) -> np.ndarray:
-    """(R,) mean of the top and bottom wall stresses of each record."""
-    return 0.5 * (np.asarray(series["stress_top"]) + np.asarray(series["stress_bottom"]))
+def contact_state(bond_attrs: dict) -> dict:
+    """summary.json's ``contact_state``: how the grains touched when the bonds were set, as
+    bonds.h5 records it (cohesion.contact_state); null values for files written before it did."""
+    return {key: None if bond_attrs.get(name) is None else float(bond_attrs[name])
+            for key, name in CONTACT_STATE_ATTRS.items()}
 
 
-def peak_index(stress: np.ndarray) -> int:
-    """Index of the first record of largest stress."""
-    return int(np.argmax(stress))
-
-
-def quasi_static_mismatch(series: dict[str, np.ndarray]) -> float | None:
-    """Largest |σ_top − σ_bottom| / σ over the records up to the peak where σ > 10% of the peak.
-
-    The paper checks quasi-static loading by comparing the two walls' stresses (§3.2); below 10%
-    of the peak the ratio is dominated by the first contacts and means little. None when no
-    record qualifies (no positive stress).
-    """
-    stress = axial_stress(series)
-    if stress.size == 0:
-        return None
-    i_peak = peak_index(stress)
-    head = slice(0, i_peak + 1)
-    sigma = stress[head]
-    keep = sigma > LOW_SHARE * stress[i_peak]
-    if stress[i_peak] <= 0 or not keep.any():
-        return None
-    gap = np.abs(np.asarray(series["stress_top"])[head] - np.asarray(series["stress_bottom"])[head])
-    return float(np.max(gap[keep] / sigma[keep]))
+def run_warnings(load) -> list[str]:
+    """The messages of summary.json's ``warnings``: a test loaded too fast to be quasi-static
+    (granfrac.curve), with the speed to use."""
+    velocity = config_from_yaml_text(load.config_yaml, source="load.h5").loading.velocity
+    warning = quasi_static_warning(load.series, velocity)
+    return [] if warning is None else [warning]
 
 
 def summarize(pack, bonds, load) -> dict:
@@ -89,6 +98,8 @@ def summarize(pack, bonds, load) -> dict:
             "non_converged_steps": int(load.attrs["non_converged_steps"]),
         },
         "young_modulus_fit": fit.summary(),
+        "contact_state": contact_state(bonds.attrs),
+        "warnings": run_warnings(load),
     }
 
 
@@ -103,30 +114,47 @@ def write_summary(summary: dict, path: Path) -> Path:
 
 
 def select_stages(series: dict[str, np.ndarray], snapshots: list) -> list[Stage]:
-    """The four snapshots of the maps: before, just before, at and after the peak.
+    """The four stages of the maps, each shown by the snapshot the rule above picks, or by none.
 
-    The last stage is the last snapshot. The first three are, in order, the snapshots nearest
-    in strain to the shares STAGE_STRAIN_SHARES of the peak strain, each taken among the
-    snapshots after the previous stage's and leaving one for each later stage, so that with
-    four snapshots or more the stages are distinct and in time order; with fewer, stages share
-    snapshots. The stress of a stage is read from the series at the snapshot's step.
+    The stages pick in the order III, II, I, IV, each among the snapshots that the stages before
+    it left, so that none is shown by a snapshot outside its window and no two share one. The
+    strain of a snapshot is its own; its stress is read from the series at its step.
     """
-    strain = np.asarray(series["strain"])
-    stress = axial_stress(series)
     step = np.asarray(series["step"])
-    peak_strain = strain[peak_index(stress)]
+    stress = axial_stress(series)
+    i_peak = peak_index(stress)
+    peak_step, peak_strain, peak_stress = step[i_peak], series["strain"][i_peak], stress[i_peak]
+    snap_step = np.array([s.step for s in snapshots])
     snap_strain = np.array([s.strain for s in snapshots])
-    last = len(snapshots) - 1
-    chosen, lower = [], 0
-    for n, share in enumerate(STAGE_STRAIN_SHARES):
-        upper = last - (len(STAGE_STRAIN_SHARES) - 1 - n)  # room for the later stages
-        candidates = np.arange(lower, upper) if upper > lower else np.arange(last + 1)
-        k = int(candidates[np.argmin(np.abs(snap_strain[candidates] - share * peak_strain))])
-        chosen.append(k)
-        lower = k + 1
-    chosen.append(last)
-    return [
-        Stage(label, name, k, float(snapshots[k].strain),
-              float(np.interp(snapshots[k].step, step, stress)))
-        for label, name, k in zip(STAGE_LABELS, STAGE_NAMES, chosen)
-    ]
+    snap_stress = np.interp(snap_step, step, stress)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        share = snap_strain / peak_strain  # inf or NaN for a peak at ε = 0: none is before it
+    before, after = snap_step < peak_step, snap_step > peak_step
+    at = ((np.abs(share - 1.0) <= AT_PEAK_SHARE)
+          & (snap_stress >= (1.0 - AT_PEAK_SHARE) * peak_stress))
+    rules = {  # label: (candidates, score: the highest wins), in the order they pick
+        "III": (at, -np.abs(snap_step - peak_step)),
+        "II": (before & (share >= JUST_BEFORE_SHARE), -np.abs(share - LATE_SHARE)),
+        "I": (before, -np.abs(share - EARLY_SHARE)),
+        "IV": (after, snap_step),
+    }
+    free = np.ones(len(snapshots), dtype=bool)
+    chosen = {}
+    for label, (candidates, score) in rules.items():
+        chosen[label] = k = _best(candidates & free, score)
+        if k is not None:
+            free[k] = False
+    stages = []
+    for label, name, window in zip(STAGE_LABELS, STAGE_NAMES, STAGE_WINDOWS):
+        k = chosen[label]
+        stages.append(Stage(label, name, window) if k is None else
+                      Stage(label, name, window, k, float(snap_strain[k]),
+                            float(snap_stress[k]), float(share[k])))
+    return stages
+
+
+def _best(candidates: np.ndarray, score: np.ndarray) -> int | None:
+    """Index of the candidate of highest score (the first of equals); None without one."""
+    if not candidates.any():
+        return None
+    return int(np.flatnonzero(candidates)[np.argmax(score[candidates])])

@@ -2,10 +2,12 @@
 
 Bottom wall fixed, top wall moving down at ``loading.velocity``, no gravity, lateral walls
 removed by the bond stage. Every ``record_every`` steps a record of the series; every
-``snapshot_every`` steps and at the stop a snapshot; every ``checkpoint_every`` steps the whole
-file is rewritten atomically with a checkpoint from which ``--resume`` continues bit for bit.
-The test stops when the stress has fallen below ``stop_drop`` × its peak after the peak (once
-bonds have broken, so that noise before any damage cannot stop it), or at ``max_strain``.
+``snapshot_every`` steps, at the record of largest stress and at the stop a snapshot; every
+``checkpoint_every`` steps the whole file is rewritten atomically with a checkpoint from which
+``--resume`` continues bit for bit. The test stops when the stress has fallen below
+``stop_drop`` × its peak after the peak (once bonds have broken, so that noise before any
+damage cannot stop it), or at ``max_strain``. At the end, a warning if the two walls' stresses
+differed too much before the peak for the test to be quasi-static (granfrac.curve).
 """
 
 from __future__ import annotations
@@ -19,10 +21,11 @@ import numpy as np
 
 from granfrac.cohesion.stability import highest_frequency, largest_stable_h_omega
 from granfrac.config import Config, config_from_yaml_text
+from granfrac.curve import axial_stress, peak_index, quasi_static_warning
 from granfrac.errors import CheckpointError, ConfigError, InputFileError, SimulationError
 from granfrac.io.bonds import BondsFile, read_bonds
 from granfrac.io.hdf5 import file_sha256
-from granfrac.io.load import SERIES, Snapshot, read_load, write_load
+from granfrac.io.load import SERIES, LoadFile, Snapshot, read_load, write_load
 from granfrac.io.pack import PackFile, read_pack
 from granfrac.nscd.engine import ENERGY_TERMS, Engine, StepStats, step_parameters
 from granfrac.progress import Progress
@@ -71,13 +74,19 @@ def check_explicit_stability(config: Config, engine: Engine) -> None:
 
 @dataclass
 class Test:
-    """Bookkeeping of a compression test that a checkpoint must carry to resume exactly."""
+    """Bookkeeping of a compression test that a checkpoint must carry to resume exactly.
+
+    ``snapshots`` are those taken every ``snapshot_every`` steps (and at the stop);
+    ``peak_snapshot`` is the one at the record of largest stress so far, which the file holds
+    among them (``all_snapshots``).
+    """
 
     width: float
     height: float
     top0: float
     records: dict[str, list] = field(default_factory=lambda: {name: [] for name in SERIES})
     snapshots: list = field(default_factory=list)
+    peak_snapshot: Snapshot | None = None
     peak_stress: float = 0.0
     sum_iterations: int = 0
     max_residual: float = 0.0
@@ -86,12 +95,17 @@ class Test:
     kinetic0: float = 0.0
 
 
+def _strain(engine: Engine, test: Test) -> float:
+    """Top wall displacement / initial height."""
+    return (test.top0 - engine.q[engine.n_bodies + WALL_TOP, 1]) / test.height
+
+
 def _record(engine: Engine, test: Test, stats: StepStats, energy: float) -> tuple[float, float]:
     """Append one record of the series; return (strain, stress)."""
     force = engine.wall_normal_forces()
     stress_top = force[WALL_TOP] / test.width
     stress_bottom = force[WALL_BOTTOM] / test.width
-    strain = (test.top0 - engine.q[engine.n_bodies + WALL_TOP, 1]) / test.height
+    strain = _strain(engine, test)
     n_bonds = max(engine.bonds.n, 1)
     values = dict(step=engine.step_count, time=engine.time, strain=strain, stress_top=stress_top,
                   stress_bottom=stress_bottom, broken_fraction=engine.n_broken / n_bonds,
@@ -116,13 +130,22 @@ def energy_closure(terms: dict, kinetic: float, kinetic0: float) -> float:
     return (work - spent) / work
 
 
-def _snapshot(engine: Engine, strain: float) -> Snapshot:
+def _snapshot(engine: Engine, test: Test) -> Snapshot:
     nb, nc = engine.n_bodies, engine.n_contacts
-    return Snapshot(step=engine.step_count, time=engine.time, strain=strain,
+    return Snapshot(step=engine.step_count, time=engine.time, strain=_strain(engine, test),
                     center=engine.q[:nb, :2].copy(), angle=engine.q[:nb, 2].copy(),
                     broken=engine.bonds.broken.copy(), contact_i=engine.c_i[:nc].copy(),
                     contact_j=engine.c_j[:nc].copy(), contact_normal=engine.c_normal[:nc].copy(),
                     contact_rn=engine.c_r[:nc, 0].copy(), wall_point=engine.q[nb:, :2].copy())
+
+
+def all_snapshots(test: Test) -> list[Snapshot]:
+    """The snapshots of the file, in time order: the peak's among the others (once, if it is
+    also one of them)."""
+    peak = test.peak_snapshot
+    if peak is None or any(s.step == peak.step for s in test.snapshots):
+        return test.snapshots
+    return sorted([*test.snapshots, peak], key=lambda s: s.step)
 
 
 def _checkpoint(engine: Engine, test: Test) -> dict[str, np.ndarray]:
@@ -174,7 +197,7 @@ def _write(path: Path, engine: Engine, test: Test, config_yaml: str, seed: int, 
                  mean_iterations=test.sum_iterations / max(steps, 1),
                  max_residual=test.max_residual, n_interactions=engine.bonds.n)
     series = {name: np.array(values) for name, values in test.records.items()}
-    write_load(path, series, test.snapshots, _checkpoint(engine, test), config_yaml, seed,
+    write_load(path, series, all_snapshots(test), _checkpoint(engine, test), config_yaml, seed,
                parent, attrs)
 
 
@@ -187,7 +210,9 @@ def mark_failed(path: Path, parent: Path, err: SimulationError) -> None:
                stored.seed, parent, attrs)
 
 
-def resume_state(path: Path, engine: Engine, test: Test) -> None:
+def resume_state(path: Path, engine: Engine, test: Test, snapshot_every: int) -> None:
+    """Restore ``engine`` and ``test`` from the checkpoint of ``path``: the state as the run
+    that wrote it held it, ``snapshot_every`` telling its interval snapshots from the peak's."""
     if not path.exists():
         raise CheckpointError(f"{path}: nothing to resume (no load.h5); run without --resume")
     stored = read_load(path)
@@ -196,7 +221,19 @@ def resume_state(path: Path, engine: Engine, test: Test) -> None:
     _restore(engine, stored.checkpoint, test)
     # Records and snapshots after the checkpoint were never written: the file ends there.
     test.records = {name: list(stored.series[name]) for name in stored.series}
-    test.snapshots = list(stored.snapshots)
+    test.snapshots, test.peak_snapshot = _split_peak_snapshot(stored, snapshot_every)
+
+
+def _split_peak_snapshot(stored: LoadFile, snapshot_every: int) -> tuple[list, Snapshot | None]:
+    """The stored snapshots as the run held them: those of the interval (and the stop), and the
+    peak's, at the record of largest stress (None if there is none, as before any record)."""
+    stress = axial_stress(stored.series)
+    if stress.size == 0:
+        return list(stored.snapshots), None
+    peak_step = stored.series["step"][peak_index(stress)]
+    peak = next((s for s in stored.snapshots if s.step == peak_step), None)
+    others = [s for s in stored.snapshots if s.step != peak_step or s.step % snapshot_every == 0]
+    return others, peak
 
 
 @dataclass
@@ -248,13 +285,12 @@ def run(run_dir: Path, progress: Progress, resume: bool = False) -> Path:
     test = Test(width=width, height=height, top0=float(engine.q[nb + WALL_TOP, 1]),
                 kinetic0=engine.kinetic_energy())
     path = run_dir / "load.h5"
-    if resume:
-        resume_state(path, engine, test)
     loading = config.loading
+    if resume:
+        resume_state(path, engine, test, loading.snapshot_every)
     drive_walls(engine, loading.velocity)
     max_steps = int(np.ceil(loading.max_strain * height / (loading.velocity * config.time.dt)))
     started = time.perf_counter() - test.wall_time
-    strain = stress = 0.0
     stats = None
     stop_reason = "max_strain"
     # The file on disk is this run's once it has written (or resumed from) a checkpoint.
@@ -269,14 +305,16 @@ def run(run_dir: Path, progress: Progress, resume: bool = False) -> Path:
             step = engine.step_count
             if step % loading.record_every == 0:
                 strain, stress = _record(engine, test, stats, energy)
-                test.peak_stress = max(test.peak_stress, stress)
+                if stress > test.peak_stress:
+                    test.peak_stress = stress
+                    test.peak_snapshot = _snapshot(engine, test)
                 progress("load", strain, loading.max_strain, strain=strain, stress=stress,
                          broken=engine.n_broken, iters=stats.iterations)
                 if engine.n_broken and stress < loading.stop_drop * test.peak_stress:
                     stop_reason = "stress_drop"
                     break
             if step % loading.snapshot_every == 0:
-                test.snapshots.append(_snapshot(engine, strain))
+                test.snapshots.append(_snapshot(engine, test))
             if step % loading.checkpoint_every == 0:
                 test.wall_time = time.perf_counter() - started
                 _write(path, engine, test, bonded.config_yaml, bonded.seed, bonds_path,
@@ -287,9 +325,9 @@ def run(run_dir: Path, progress: Progress, resume: bool = False) -> Path:
             mark_failed(path, bonds_path, err)
         raise
     if stats is not None and engine.step_count % loading.record_every:
-        strain, stress = _record(engine, test, stats, energy)
+        _record(engine, test, stats, energy)
     if not test.snapshots or test.snapshots[-1].step != engine.step_count:
-        test.snapshots.append(_snapshot(engine, strain))
+        test.snapshots.append(_snapshot(engine, test))
     test.wall_time = time.perf_counter() - started
     _write(path, engine, test, bonded.config_yaml, bonded.seed, bonds_path, "finished",
            stop_reason)
@@ -300,4 +338,7 @@ def run(run_dir: Path, progress: Progress, resume: bool = False) -> Path:
             f"solver.max_iter = {config.solver.max_iter} before reaching solver.tol = "
             f"{config.solver.tol:g} (more than guards.max_nonconverged_share = "
             f"{config.guards.max_nonconverged_share:g}); raise solver.max_iter or lower time.dt")
+    warning = quasi_static_warning(test.records, loading.velocity)
+    if warning:
+        logger.warning(warning)
     return path
