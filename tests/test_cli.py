@@ -217,8 +217,19 @@ def test_a_run_dir_that_does_not_exist_exits_2(stage):
 def test_load_passes_resume(stage):
     run_dir = _make_run("a", 1_000_000)
     assert _invoke("load", str(run_dir), "--resume").exit_code == 0
-    assert stage.calls[0][1] == {"resume": True}
+    assert stage.calls[0][1] == {"resume": True, "out": None, "overrides": ()}
     assert stage.calls[0][0][0] == run_dir
+
+
+@pytest.mark.parametrize("command, extra", [("bond", {}), ("load", {"resume": False})])
+def test_bond_and_load_pass_the_branch_folder_and_the_overrides(stage, command, extra):
+    run_dir = _make_run("a", 1_000_000)
+    result = _invoke(command, str(run_dir), "--out", "runs/b", "--set", "loading.velocity=1e-4",
+                     "--set", "solver.tol=1e-5")
+    assert result.exit_code == 0, result.output
+    assert stage.calls[0][0][0] == run_dir
+    assert stage.calls[0][1] == {**extra, "out": Path("runs/b"),
+                                 "overrides": ("loading.velocity=1e-4", "solver.tol=1e-5")}
 
 
 def test_export_passes_the_format(stage):

@@ -94,6 +94,10 @@ _set_option = click.option("--set", "overrides", multiple=True, metavar="KEY.PAT
                            help="Override a config key, e.g. cohesion.sigma_r=0.01 (repeatable).")
 _run_dir_argument = click.argument("run_dir", required=False,
                                    type=click.Path(exists=True, file_okay=False, path_type=Path))
+_branch_option = click.option("--out", type=click.Path(file_okay=False, path_type=Path),
+                              metavar="NEW_DIR",
+                              help="Branch the run: write in NEW_DIR, beside links to (or copies "
+                                   "of) the files it needs; RUN_DIR is left as it is.")
 
 
 @cli.command()
@@ -112,27 +116,38 @@ def pack(config: Path, out: Path | None, overrides: tuple[str, ...]) -> None:
 
 @cli.command()
 @_run_dir_argument
-def bond(run_dir: Path | None) -> None:
-    """Bond the grains: RUN_DIR/pack.h5 -> RUN_DIR/bonds.h5.
+@_branch_option
+@_set_option
+def bond(run_dir: Path | None, out: Path | None, overrides: tuple[str, ...]) -> None:
+    """Bond the grains: RUN_DIR/pack.h5 -> RUN_DIR/bonds.h5 (NEW_DIR/bonds.h5 with --out).
 
     Delaunay network of the grain centres, cohesion points and spring-damper parameters,
-    optional reduction of the coordination; the lateral walls are removed.
+    optional reduction of the coordination; the lateral walls are removed. --set changes the
+    config stored in pack.h5: cohesion.* and the keys that load reads (loading.*, solver.*,
+    time.*, contact.*, guards.*); the others are the packing's.
     """
     run_dir = _pick_run_dir(run_dir)
-    _run(lambda progress: _stage("bond").run(run_dir, progress))
+    _run(lambda progress: _stage("bond").run(run_dir, progress, out=out, overrides=overrides))
 
 
 @cli.command()
 @_run_dir_argument
 @click.option("--resume", is_flag=True, help="Continue from the last checkpoint.")
-def load(run_dir: Path | None, resume: bool) -> None:
-    """Compress until failure: -> RUN_DIR/load.h5.
+@_branch_option
+@_set_option
+def load(run_dir: Path | None, resume: bool, out: Path | None,
+         overrides: tuple[str, ...]) -> None:
+    """Compress until failure: -> RUN_DIR/load.h5 (NEW_DIR/load.h5 with --out).
 
     Uniaxial compression by the top wall, the bottom wall fixed, until the stress has dropped
     after its peak or the maximum strain is reached. Runs `bond` first if bonds.h5 is missing.
+    --set changes the config stored in bonds.h5: loading.*, solver.*, time.*, contact.*,
+    guards.*. It does not replace a load.h5 made with other values, nor change those of a
+    --resume: branch with --out instead.
     """
     run_dir = _pick_run_dir(run_dir)
-    _run(lambda progress: _stage("load").run(run_dir, progress, resume=resume))
+    _run(lambda progress: _stage("load").run(run_dir, progress, resume=resume, out=out,
+                                             overrides=overrides))
 
 
 @cli.command()

@@ -171,11 +171,7 @@ def load_config(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -
     except (OSError, UnicodeDecodeError) as err:
         raise ConfigError(f"{path}: cannot read the config file ({err})") from None
     data = _parse_mapping(text, str(path))
-    sources: dict[str, str] = {}
-    for override in overrides:
-        key, value = _parse_override(override)
-        _assign(data, key, value, override, str(path))
-        sources[key] = f"--set {override}"
+    sources = _apply_overrides(data, overrides, str(path))
     if data.get("name") is None:
         data["name"] = path.stem
     return _validate(data, str(path), sources)
@@ -184,6 +180,79 @@ def load_config(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -
 def config_from_yaml_text(text: str, source: str = "stored config") -> Config:
     """Validate a config held as YAML text, e.g. the resolved config stored in an HDF5 file."""
     return _validate(_parse_mapping(text, source), source, {})
+
+
+# The top-level keys that each stage reads, in the order of the pipeline (DESIGN §6). The pack
+# stage's engine reads contact, time, solver and guards too, as the load stage's does; the
+# seed, which every stage draws from, is the packing's.
+STAGE_KEYS = {
+    "pack": ("seed", "particles", "box", "deposit", "compaction", "smoothing", "contact", "time",
+             "solver", "guards"),
+    "bond": ("cohesion",),
+    "load": ("loading", "solver", "time", "contact", "guards"),
+}
+
+
+def branch_keys(stage: str) -> tuple[str, ...]:
+    """The top-level keys that ``stage``, run again from a run's files, lets ``--set`` change:
+    those it and the later stages read (the earlier stages' files fix the others)."""
+    stages = list(STAGE_KEYS)
+    later = stages[stages.index(stage):]
+    return tuple(dict.fromkeys(key for name in later for key in STAGE_KEYS[name]))
+
+
+def apply_overrides(config: Config, overrides: list[str] | tuple[str, ...], stage: str,
+                    source: str = "stored config") -> Config:
+    """``config`` (a resolved config, e.g. one stored in a run's file) with ``--set`` overrides
+    applied and the whole validated again, as ``load_config`` does.
+
+    Only the keys of ``branch_keys(stage)`` may be changed: any other key of the schema is
+    refused with a ConfigError naming it, its value and the keys the stage accepts; an unknown
+    key is refused as in a file. ``source`` names where ``config`` comes from in messages.
+    """
+    data = config.model_dump()
+    return _validate(data, source, _apply_overrides(data, overrides, source, stage))
+
+
+def differences(old: Config, new: Config) -> dict[str, tuple[Any, Any]]:
+    """The dotted keys whose values differ between two configs: ``{key: (old, new)}``, in
+    schema order."""
+    return _differences(old.model_dump(), new.model_dump(), "")
+
+
+def _differences(old: dict, new: dict, prefix: str) -> dict[str, tuple[Any, Any]]:
+    changed = {}
+    for name, value in new.items():
+        if isinstance(value, dict):
+            changed.update(_differences(old[name], value, f"{prefix}{name}."))
+        elif old[name] != value:
+            changed[f"{prefix}{name}"] = (old[name], value)
+    return changed
+
+
+def _apply_overrides(data: dict, overrides: list[str] | tuple[str, ...], source: str,
+                     stage: str | None = None) -> dict[str, str]:
+    """Assign each ``--set key.path=value`` in ``data``, only keys of ``branch_keys(stage)``
+    if a stage is given; return, for the error messages, the override that set each key."""
+    sources = {}
+    for override in overrides:
+        key, value = _parse_override(override)
+        if stage is not None:
+            _check_branch_key(key, value, override, stage)
+        _assign(data, key, value, override, source)
+        sources[key] = f"--set {override}"
+    return sources
+
+
+def _check_branch_key(key: str, value: Any, override: str, stage: str) -> None:
+    """ConfigError if ``key`` is a key of the schema that ``stage`` does not accept; unknown
+    keys are left to the validation, which suggests the nearest one."""
+    accepted = branch_keys(stage)
+    section = key.split(".")[0]
+    if section in Config.model_fields and section not in accepted:
+        allowed = ", ".join(f"{name}.*" for name in accepted)
+        raise ConfigError(f"--set {override}: {key} = {value!r}: the {stage} stage accepts only "
+                          f"{allowed} (the keys it and the later stages read)")
 
 
 def _parse_mapping(text: str, source: str) -> dict:

@@ -13,12 +13,22 @@ Each run's config is ``load_config(base, overrides)`` with the ``set`` values, t
 and its seed, all validated before any run starts. Its folder is
 ``out/<key1>=<v1>[,<key2>=<v2>]/seed<seed>``, ``out`` made absolute so that workers in another
 working folder write to the same place. A run whose ``report/summary.json`` exists is done and
-is not run again. Runs are Dask tasks, on a local cluster of processes by default or on the
-scheduler at a given address; a failed run is recorded and the others go on. The results are
-``out/sweep.csv`` (one row per run: varied values, seed, status, error, folder and every scalar
-of summary.json) and the figures ``out/sweep.png`` (E_M against the varied key, as the paper's
-Fig. 5) and ``out/curves.png`` (stress–strain curves, as Fig. 6). If some runs failed, the
-sweep ends with a SimulationError once the table and figures are written.
+is not run again.
+
+Runs that differ only in keys that the stages after pack read (``cohesion.*``, ``loading.*``)
+share one packing, made once in ``out/packs/[<varied pack keys>/]seed<seed>``; each run branches
+from it as ``granfrac bond PACK_DIR --out RUN_DIR --set ...`` would, the keys where its config
+differs from the packing's as overrides, then loads and reports. A packing whose pack.h5 exists
+with the same pack keys is not made again.
+
+Packings and runs are Dask tasks, on a local cluster of processes by default or on the
+scheduler at a given address: the packings first, in parallel, each run as soon as its packing
+is done. A failed run (or packing: its runs fail with it) is recorded and the others go on.
+The results are ``out/sweep.csv`` (one row per run: varied values, seed, status, error, folder,
+packing folder and every scalar of summary.json) and the figures ``out/sweep.png`` (E_M against
+the varied key, as the paper's Fig. 5) and ``out/curves.png`` (stress–strain curves, as
+Fig. 6). If some runs failed, the sweep ends with a SimulationError once the table and figures
+are written.
 """
 
 from __future__ import annotations
@@ -34,17 +44,23 @@ import yaml
 from pydantic import (BaseModel, ConfigDict, Field, ValidationError, field_validator,
                       model_validator)
 
-from granfrac.config import Config, load_config
-from granfrac.errors import ConfigError, InputFileError, SimulationError
+from granfrac.config import STAGE_KEYS, Config, branch_keys, differences, load_config
+from granfrac.errors import ConfigError, GranfracError, InputFileError, SimulationError
 from granfrac.io.load import read_load
 from granfrac.progress import Progress, null_progress
 from granfrac.report import figures
 from granfrac.report.summary import axial_stress
+from granfrac.stages.branch import stored_config
 
 Scalar = bool | int | float | str | None
-Runner = Callable[[Config, Path], Any]
+Packer = Callable[[Config, Path], Any]
+Runner = Callable[[Config, Path, Path], Any]
 
 SUMMARY = Path("report") / "summary.json"
+PACKS = Path("packs")
+# The top-level keys that only the stages after pack read: runs that differ in nothing else
+# share one packing.
+AFTER_PACK = tuple(key for key in branch_keys("bond") if key not in STAGE_KEYS["pack"])
 STATUS_DONE, STATUS_SKIPPED, STATUS_FAILED = "finished", "skipped", "failed"
 _SWEEP_KEYS = ("name", "base", "set", "vary", "repeats", "out")
 
@@ -87,12 +103,14 @@ class SweepSpec(BaseModel):
 
 @dataclass
 class PlannedRun:
-    """One run of the sweep: its varied values, seed, folder and resolved config."""
+    """One run of the sweep: its varied values, seed, folder, resolved config and the folder of
+    the packing it branches from."""
 
     values: dict[str, Scalar]
     seed: int
     run_dir: Path
     config: Config
+    pack_dir: Path
     status: str = ""
     error: str = ""
     summary: dict = field(default_factory=dict)
@@ -104,8 +122,17 @@ class PlannedRun:
 
 
 def run_label(values: dict[str, Scalar], seed: int) -> str:
-    """``key1=v1[,key2=v2]/seed<seed>``: where a run lives inside the sweep's folder."""
-    return ",".join(f"{key}={_text(value)}" for key, value in values.items()) + f"/seed{seed}"
+    """``key1=v1[,key2=v2]/seed<seed>``: where a run lives inside the sweep's folder (only
+    ``seed<seed>`` without values)."""
+    folders = [",".join(f"{key}={_text(value)}" for key, value in values.items())] if values else []
+    return "/".join([*folders, f"seed{seed}"])
+
+
+def pack_label(values: dict[str, Scalar], seed: int) -> Path:
+    """``packs/[key=v,...]/seed<seed>``: the packing of the runs of these varied values and seed,
+    named by the values of the keys that the pack stage reads."""
+    packed = {key: value for key, value in values.items() if key.split(".")[0] not in AFTER_PACK}
+    return PACKS / run_label(packed, seed)
 
 
 def run(
@@ -113,13 +140,15 @@ def run(
     workers: int | None = None,
     scheduler: str | None = None,
     progress: Progress = null_progress,
+    packer: Packer | None = None,
     runner: Runner | None = None,
 ) -> Path:
     """Run the sweep of ``sweep_path``; returns its output folder.
 
     workers : processes of the local cluster (default 2). scheduler : address of a running Dask
-    scheduler to use instead. runner : ``runner(config, run_dir)`` runs one whole run (default
-    :func:`run_pipeline`); it must be importable by the workers.
+    scheduler to use instead. packer : ``packer(config, pack_dir)`` makes a packing (default
+    :func:`make_packing`). runner : ``runner(config, run_dir, pack_dir)`` runs one run from its
+    packing (default :func:`run_from_packing`). Both must be importable by the workers.
 
     Raises ConfigError for a bad sweep file or run config (before anything runs) and, after the
     table and figures are written, SimulationError if some runs failed.
@@ -138,7 +167,8 @@ def run(
         else:
             pending.append(planned)
     if pending:
-        _submit(pending, workers, scheduler, runner or run_pipeline, progress, len(runs))
+        _submit(_packings_to_make(pending), pending, workers, scheduler, packer or make_packing,
+                runner or run_from_packing, progress, len(runs))
     for planned in runs:
         if planned.status != STATUS_FAILED:
             planned.summary = _read_summary(planned)
@@ -154,11 +184,26 @@ def run(
     return out
 
 
-def run_pipeline(config: Config, run_dir: Path) -> Path:
-    """The default runner: all four stages of one run, without progress display."""
-    from granfrac.stages import pipeline
+def make_packing(config: Config, pack_dir: Path) -> Path:
+    """The default packer: the pack stage, without progress display."""
+    from granfrac.stages import pack
 
-    return pipeline.run(config, Path(run_dir), null_progress)
+    return pack.run(config, Path(pack_dir), null_progress)
+
+
+def run_from_packing(config: Config, run_dir: Path, pack_dir: Path) -> Path:
+    """The default runner: bond, load and report, without progress display, the run branched
+    from the packing of ``pack_dir`` with the keys where ``config`` differs from the packing's
+    config as ``--set`` overrides (they are recorded in its bonds.h5)."""
+    from granfrac import report
+    from granfrac.stages import bond, load
+
+    packed = stored_config(Path(pack_dir) / "pack.h5", "pack")
+    overrides = [f"{key}={_text(value)}"
+                 for key, (_, value) in differences(packed, config).items()]
+    bond.run(Path(pack_dir), null_progress, out=Path(run_dir), overrides=overrides)
+    load.run(Path(run_dir), null_progress)
+    return report.run(Path(run_dir), null_progress)
 
 
 def load_sweep(path: Path) -> SweepSpec:
@@ -195,21 +240,24 @@ def plan_runs(spec: SweepSpec, sweep_path: Path, out: Path) -> list[PlannedRun]:
         varied = [f"{key}={_text(value)}" for key, value in values.items()]
         for seed in range(base_seed, base_seed + spec.repeats):
             config = load_config(base, overrides=[*common, *varied, f"seed={seed}"])
-            runs.append(PlannedRun(values, seed, out / run_label(values, seed), config))
+            runs.append(PlannedRun(values, seed, out / run_label(values, seed), config,
+                                   out / pack_label(values, seed)))
     return runs
 
 
 def write_table(runs: list[PlannedRun], path: Path) -> Path:
-    """sweep.csv: varied values, seed, status, error, folder, then every scalar of the summary.
+    """sweep.csv: varied values, seed, status, error, folder, packing folder, then every scalar
+    of the summary.
 
-    The folder is relative to the sweep's; nested summary keys are flattened with dots
-    (``solver.mean_iterations``).
+    The folders are relative to the sweep's (``path``'s); nested summary keys are flattened
+    with dots (``solver.mean_iterations``).
     """
     rows = []
     for planned in runs:
         row = {**{key: _text(value) for key, value in planned.values.items()},
                "seed": planned.seed, "status": planned.status, "error": planned.error,
-               "run_dir": planned.label}
+               "run_dir": planned.label,
+               "pack_dir": planned.pack_dir.relative_to(path.parent).as_posix()}
         row.update(_flatten(planned.summary))
         rows.append(row)
     columns = list(dict.fromkeys(name for row in rows for name in row))
@@ -220,9 +268,38 @@ def write_table(runs: list[PlannedRun], path: Path) -> Path:
     return path
 
 
-def _submit(pending: list[PlannedRun], workers: int | None, scheduler: str | None,
-            runner: Runner, progress: Progress, n_runs: int) -> None:
-    """Run ``pending`` as Dask tasks; set each run's status and error as it ends."""
+def _packings_to_make(pending: list[PlannedRun]) -> dict[Path, Config]:
+    """The packings that ``pending`` runs need and that are not made yet: {folder: config of
+    the first of its runs}."""
+    needed = {}
+    for planned in pending:
+        needed.setdefault(planned.pack_dir, planned.config)
+    return {folder: config for folder, config in needed.items()
+            if not _has_packing(folder, config)}
+
+
+def _has_packing(pack_dir: Path, config: Config) -> bool:
+    """True if ``pack_dir`` holds a readable pack.h5 made with the pack keys of ``config``."""
+    path = pack_dir / "pack.h5"
+    if not path.is_file():
+        return False
+    try:
+        stored = stored_config(path, "pack")
+    except GranfracError:  # a damaged file is made again
+        return False
+    return _pack_keys(stored) == _pack_keys(config)
+
+
+def _pack_keys(config: Config) -> dict:
+    """The config without the keys that only the stages after pack read."""
+    return config.model_dump(exclude=set(AFTER_PACK))
+
+
+def _submit(packings: dict[Path, Config], pending: list[PlannedRun], workers: int | None,
+            scheduler: str | None, packer: Packer, runner: Runner, progress: Progress,
+            n_runs: int) -> None:
+    """Make ``packings`` ({folder: config}) and run ``pending`` as Dask tasks, each run once
+    its packing is made; set each run's status and error as it ends."""
     # Loaded only when there is something to run: a sweep whose runs are all done needs none.
     from distributed import Client, LocalCluster, as_completed
 
@@ -233,7 +310,13 @@ def _submit(pending: list[PlannedRun], workers: int | None, scheduler: str | Non
                                dashboard_address=":0")
     try:
         with Client(scheduler or cluster) as client:
+            # A run's packing folder is the result of its packing's task, if it has one: the
+            # run waits for it, and fails with it.
+            packed = {pack_dir: client.submit(_on_one_thread, _packing_task, packer, config,
+                                              pack_dir, pure=False)
+                      for pack_dir, config in packings.items()}
             futures = {client.submit(_on_one_thread, runner, planned.config, planned.run_dir,
+                                     packed.get(planned.pack_dir, planned.pack_dir),
                                      pure=False): planned for planned in pending}
             n_done, n_failed = n_runs - len(pending), 0
             progress("sweep", n_done, n_runs, failed=n_failed)
@@ -252,13 +335,20 @@ def _submit(pending: list[PlannedRun], workers: int | None, scheduler: str | Non
             cluster.close()
 
 
-def _on_one_thread(runner: Runner, config: Config, run_dir: Path) -> None:
-    """One run of the sweep, its kernels kept to one thread: a sweep's parallelism is its runs
-    (one per worker), and one thread gives the same bits as two (nscd.blocks)."""
+def _on_one_thread(task: Callable, *args: Any) -> Any:
+    """A task of the sweep, its kernels kept to one thread: a sweep's parallelism is its
+    packings and runs (one per worker), and one thread gives the same bits as two
+    (nscd.blocks)."""
     import numba
 
     numba.set_num_threads(1)
-    runner(config, run_dir)
+    return task(*args)
+
+
+def _packing_task(packer: Packer, config: Config, pack_dir: Path) -> Path:
+    """Make the packing of ``config`` in ``pack_dir``; return the folder, for its runs."""
+    packer(config, pack_dir)
+    return pack_dir
 
 
 def _read_summary(planned: PlannedRun) -> dict:

@@ -1,4 +1,5 @@
-"""Sweeps on a local Dask cluster, with a fake runner that writes a run's files in no time."""
+"""Sweeps on a local Dask cluster, with a fake packer and a fake runner that write a run's
+files in no time (tests/pipeline/test_branch.py sweeps the real stages)."""
 
 from __future__ import annotations
 
@@ -18,7 +19,8 @@ from granfrac.errors import ConfigError, SimulationError
 from granfrac.io.load import read_load, write_load
 
 BASE_SEED = 100
-FAILING_FRACTION = 0.66
+FAILING_FRACTION = 0.66  # the runs fail
+FAILING_PACKING = 0.62  # the packings fail
 PHI = "compaction.target_solid_fraction"
 
 # The workers are other processes that cannot import this test module: ship its functions.
@@ -30,18 +32,30 @@ def fake_modulus(phi: float, seed: int) -> float:
     return 2.0 * phi - 1.0 + 0.01 * (seed - BASE_SEED)
 
 
-def fake_runner(config, run_dir) -> Path:
-    """Write load.h5 and report/summary.json as a real run would; raise for FAILING_FRACTION.
-
-    Each call appends a line to ``run_dir/calls``, so that tests can count them, with the
-    number of threads the run's kernels may use.
-    """
+def log_call(folder: Path) -> None:
+    """Append a line to ``folder/calls``, so that tests can count the calls, with the number of
+    threads the task's kernels may use."""
     import numba
 
-    run_dir = Path(run_dir)
-    run_dir.mkdir(parents=True, exist_ok=True)
-    with (run_dir / "calls").open("a") as stream:
+    folder.mkdir(parents=True, exist_ok=True)
+    with (folder / "calls").open("a") as stream:
         stream.write(f"call threads={numba.get_num_threads()}\n")
+
+
+def fake_packer(config, pack_dir) -> Path:
+    """Log the call in ``pack_dir``; raise for FAILING_PACKING."""
+    log_call(Path(pack_dir))
+    if config.compaction.target_solid_fraction == FAILING_PACKING:
+        raise RuntimeError("synthetic packing failure")
+    return Path(pack_dir)
+
+
+def fake_runner(config, run_dir, pack_dir) -> Path:
+    """Write load.h5 and report/summary.json as a real run would, once its packing is made;
+    raise for FAILING_FRACTION. Each call is logged in ``run_dir``."""
+    run_dir = Path(run_dir)
+    assert (Path(pack_dir) / "calls").is_file(), "a run started before its packing"
+    log_call(run_dir)
     phi = config.compaction.target_solid_fraction
     if phi == FAILING_FRACTION:
         raise RuntimeError(f"synthetic failure at phi = {phi}")
@@ -92,7 +106,7 @@ def test_sweep_runs_every_run_once_then_skips_them(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     path = write_sweep(tmp_path, {PHI: [0.7, 0.8]}, repeats=2,
                        set={"loading.max_strain": 0.02})
-    out = sweep.run(path, workers=2, runner=fake_runner)
+    out = sweep.run(path, workers=2, packer=fake_packer, runner=fake_runner)
     assert out == (tmp_path / "out").resolve()
 
     rows = read_rows(out)
@@ -101,6 +115,8 @@ def test_sweep_runs_every_run_once_then_skips_them(tmp_path, monkeypatch):
     for row in rows:
         run_dir = out / row["run_dir"]
         assert row["run_dir"] == f"{PHI}={row[PHI]}/seed{row['seed']}"
+        assert row["pack_dir"] == f"packs/{PHI}={row[PHI]}/seed{row['seed']}"  # φ is packed
+        assert (out / row["pack_dir"] / "calls").read_text() == "call threads=1\n"
         assert row["status"] == "finished" and row["error"] == ""
         assert float(row["young_modulus"]) == pytest.approx(
             fake_modulus(float(row[PHI]), int(row["seed"])), rel=1e-12)
@@ -115,26 +131,41 @@ def test_sweep_runs_every_run_once_then_skips_them(tmp_path, monkeypatch):
     assert_drawn(out / "sweep.png")
     assert_drawn(out / "curves.png")
 
-    again = read_rows(sweep.run(path, workers=2, runner=fake_runner))
+    again = read_rows(sweep.run(path, workers=2, packer=fake_packer, runner=fake_runner))
     assert [row["status"] for row in again] == ["skipped"] * 4
     assert [row["young_modulus"] for row in again] == [row["young_modulus"] for row in rows]
     assert all(calls(out / row["run_dir"]) == 1 for row in again)
 
 
-def test_a_failed_run_is_recorded_and_the_others_finish(tmp_path, monkeypatch):
+def test_runs_that_differ_only_in_bond_keys_share_one_packing(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    path = write_sweep(tmp_path, {"cohesion.z_target": [6, 4, 3]}, repeats=2)
+    rows = read_rows(sweep.run(path, workers=2, packer=fake_packer, runner=fake_runner))
+    assert [row["pack_dir"] for row in rows] == ["packs/seed100", "packs/seed101"] * 3
+    assert all(row["status"] == "finished" for row in rows)
+    out = tmp_path / "out"
+    assert sorted(p.name for p in (out / "packs").iterdir()) == ["seed100", "seed101"]
+    assert calls(out / "packs" / "seed100") == calls(out / "packs" / "seed101") == 1
+
+
+def test_a_failed_run_or_packing_is_recorded_and_the_others_finish(tmp_path, monkeypatch):
     from distributed import LocalCluster
 
     monkeypatch.chdir(tmp_path)
-    path = write_sweep(tmp_path, {PHI: [FAILING_FRACTION, 0.7]})
+    path = write_sweep(tmp_path, {PHI: [FAILING_FRACTION, FAILING_PACKING, 0.7]})
     # A scheduler given by address; in-process workers start in a fraction of a second.
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
                       dashboard_address=":0") as cluster:
-        with pytest.raises(SimulationError, match="1 of 2 runs failed"):
-            sweep.run(path, scheduler=cluster.scheduler_address, runner=fake_runner)
-    failed, finished = read_rows(tmp_path / "out")
+        with pytest.raises(SimulationError, match="2 of 3 runs failed"):
+            sweep.run(path, scheduler=cluster.scheduler_address, packer=fake_packer,
+                      runner=fake_runner)
+    failed, not_packed, finished = read_rows(tmp_path / "out")
     assert failed["status"] == "failed"
     assert "RuntimeError: synthetic failure at phi = 0.66" in failed["error"]
     assert failed["young_modulus"] == ""
+    assert not_packed["status"] == "failed"
+    assert "RuntimeError: synthetic packing failure" in not_packed["error"]
+    assert not (tmp_path / "out" / not_packed["run_dir"]).exists()
     assert finished["status"] == "finished"
     assert float(finished["young_modulus"]) == pytest.approx(fake_modulus(0.7, BASE_SEED))
     assert_drawn(tmp_path / "out" / "curves.png")
@@ -150,6 +181,9 @@ def test_a_two_key_grid_is_planned_in_order_with_its_folders(tmp_path):
     assert [(r.config.compaction.target_solid_fraction, r.config.cohesion.z_target)
             for r in runs] == [(0.7, 6.0), (0.7, 4.0), (0.8, 6.0), (0.8, 4.0)]
     assert runs[0].run_dir == tmp_path / "out" / runs[0].label
+    assert [run.pack_dir.relative_to(tmp_path / "out").as_posix() for run in runs] == [
+        f"packs/{PHI}=0.7/seed100", f"packs/{PHI}=0.7/seed100",
+        f"packs/{PHI}=0.8/seed100", f"packs/{PHI}=0.8/seed100"]
 
 
 @pytest.mark.parametrize("change, key", [
@@ -167,7 +201,7 @@ def test_bad_sweeps_are_refused_naming_the_key_before_anything_runs(tmp_path, ch
     vary = change.pop("vary", {PHI: [0.7]})
     path = write_sweep(tmp_path, vary, **change)
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
-        sweep.run(path, runner=fake_runner)
+        sweep.run(path, packer=fake_packer, runner=fake_runner)
     assert not (tmp_path / "out").exists()
 
 

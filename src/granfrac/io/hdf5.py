@@ -119,6 +119,12 @@ def read_header(f: h5py.File) -> Header:
                   config_yaml=require_attr(f, "config"), **optional)
 
 
+def read_attrs(path: str | Path, stage: str) -> tuple[Header, dict[str, Any]]:
+    """The provenance and the stage's attributes of a granfrac file, without its datasets."""
+    with read_stage(path, stage) as f:
+        return read_header(f), stage_attrs(f)
+
+
 def stage_attrs(f: h5py.File) -> dict[str, Any]:
     """The file's attributes other than provenance, as plain Python values."""
     return {name: _plain(value) for name, value in f.attrs.items() if name not in _PROVENANCE}
@@ -126,13 +132,14 @@ def stage_attrs(f: h5py.File) -> dict[str, Any]:
 
 def write_stage_attrs(f: h5py.File, attrs: dict[str, Any], required: tuple[str, ...]) -> None:
     """Write a file's own attributes beside its provenance; ``ValueError`` if one of
-    ``required`` is missing or a name would overwrite a provenance attribute."""
+    ``required`` is missing or a name would overwrite a provenance attribute. A list of strings
+    is stored as an array of strings (an empty one too) and read back as a list."""
     missing = [name for name in required if name not in attrs]
     clashing = [name for name in attrs if name in _PROVENANCE]
     if missing or clashing:
         raise ValueError(f"{f.filename}: attributes missing: {missing or 'none'}; "
                          f"reserved for provenance: {clashing or 'none'}")
-    f.attrs.update(attrs)
+    f.attrs.update({name: _storable(value) for name, value in attrs.items()})
 
 
 def require(group: h5py.Group, name: str) -> h5py.Dataset | h5py.Group:
@@ -216,11 +223,22 @@ def _check_provenance(f: h5py.File, path: Path, stage: str) -> None:
 
 
 def _plain(value: Any) -> Any:
-    """numpy scalars and bytes from h5py as int, float, bool or str; arrays as they are."""
+    """numpy scalars and bytes from h5py as int, float, bool or str, arrays of strings as lists
+    of str; other arrays as they are."""
     if isinstance(value, bytes):
         return value.decode("utf-8")
     if isinstance(value, np.generic):
         return value.item()
+    if isinstance(value, np.ndarray) and value.dtype == object:
+        return [_plain(item) for item in value]
+    return value
+
+
+def _storable(value: Any) -> Any:
+    """A list of strings as an array of variable-length strings (h5py would store an empty list
+    as an array of floats); other values as they are."""
+    if isinstance(value, (list, tuple)) and all(isinstance(item, str) for item in value):
+        return np.array(value, dtype=h5py.string_dtype())
     return value
 
 

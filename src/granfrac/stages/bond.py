@@ -8,24 +8,32 @@ paper's stiffness, damping and strength (cohesion.parameters); the lateral walls
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Sequence
 
 from granfrac.cohesion.network import (delaunay_pairs, interior_coordination, interior_mask,
                                        reduce_to_coordination)
 from granfrac.cohesion.parameters import build_bonds, mean_coordination
-from granfrac.config import config_from_yaml_text
+from granfrac.config import apply_overrides, config_from_yaml_text
 from granfrac.io.bonds import write_bonds
 from granfrac.io.pack import read_pack
 from granfrac.progress import Progress
 from granfrac.rng import stage_rng
+from granfrac.stages.branch import branch_folder
 from granfrac.state import WALL_LEFT, WALL_RIGHT
 
 
-def run(run_dir: Path, progress: Progress) -> Path:
-    """Read ``run_dir/pack.h5``, write ``run_dir/bonds.h5``; return its path."""
-    run_dir = Path(run_dir)
+def run(run_dir: Path, progress: Progress, out: Path | None = None,
+        overrides: Sequence[str] = ()) -> Path:
+    """Read ``run_dir/pack.h5`` and write ``bonds.h5`` beside it or, branching the run, in
+    ``out`` (stages.branch); return its path. ``overrides``: ``--set`` strings of the keys
+    this stage and the load stage read, applied to the config stored in pack.h5."""
+    parent = Path(run_dir)
+    source = str(parent / "pack.h5")
+    pack = read_pack(source)
+    config = apply_overrides(config_from_yaml_text(pack.config_yaml, source=source), overrides,
+                             "bond", source=source)
+    run_dir = branch_folder(parent, out, ["pack.h5"])
     pack_path = run_dir / "pack.h5"
-    pack = read_pack(pack_path)
-    config = config_from_yaml_text(pack.config_yaml, source=str(pack_path))
     bodies = pack.bodies
     c = config.cohesion
     progress("bond", 0, 1)
@@ -44,6 +52,7 @@ def run(run_dir: Path, progress: Progress) -> Path:
                  n_pairs=len(pairs), n_interactions=bonds.n,
                  **{f"network_{k}": v for k, v in stats.items()})
     path = run_dir / "bonds.h5"
-    write_bonds(path, bonds, walls, pack.config_yaml, pack.seed, pack_path, attrs)
+    write_bonds(path, bonds, walls, config.to_yaml(), pack.seed, pack_path,
+                {**attrs, "overrides": list(overrides)})
     progress("bond", 1, 1, pairs=len(pairs))
     return path

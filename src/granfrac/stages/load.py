@@ -16,20 +16,22 @@ import logging
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 
 from granfrac.cohesion.stability import highest_frequency, largest_stable_h_omega
-from granfrac.config import Config, config_from_yaml_text
+from granfrac.config import Config, apply_overrides, config_from_yaml_text, differences
 from granfrac.curve import axial_stress, peak_index, quasi_static_warning
 from granfrac.errors import CheckpointError, ConfigError, InputFileError, SimulationError
 from granfrac.io.bonds import BondsFile, read_bonds
-from granfrac.io.hdf5 import file_sha256
+from granfrac.io.hdf5 import file_sha256, read_attrs
 from granfrac.io.load import SERIES, LoadFile, Snapshot, read_load, write_load
 from granfrac.io.pack import PackFile, read_pack
 from granfrac.nscd.engine import ENERGY_TERMS, Engine, StepStats, step_parameters
 from granfrac.progress import Progress
 from granfrac.stages import bond as bond_stage
+from granfrac.stages.branch import branch_folder, stored_config
 from granfrac.stages.guards import check_step
 from granfrac.stages.sample import box_size
 from granfrac.state import WALL_BOTTOM, WALL_TOP
@@ -189,13 +191,14 @@ def _restore(engine: Engine, checkpoint: dict[str, np.ndarray], test: Test) -> N
 
 
 def _write(path: Path, engine: Engine, test: Test, config_yaml: str, seed: int, parent: Path,
-           status: str, stop_reason: str) -> None:
+           status: str, stop_reason: str, overrides: list[str]) -> None:
     steps = engine.step_count
     attrs = dict(n_particles=engine.n_bodies, sample_width=test.width,
                  sample_height=test.height, status=status, stop_reason=stop_reason, steps=steps,
                  wall_time_s=test.wall_time, non_converged_steps=test.non_converged,
                  mean_iterations=test.sum_iterations / max(steps, 1),
-                 max_residual=test.max_residual, n_interactions=engine.bonds.n)
+                 max_residual=test.max_residual, n_interactions=engine.bonds.n,
+                 overrides=overrides)
     series = {name: np.array(values) for name, values in test.records.items()}
     write_load(path, series, all_snapshots(test), _checkpoint(engine, test), config_yaml, seed,
                parent, attrs)
@@ -213,9 +216,7 @@ def mark_failed(path: Path, parent: Path, err: SimulationError) -> None:
 def resume_state(path: Path, engine: Engine, test: Test, snapshot_every: int) -> None:
     """Restore ``engine`` and ``test`` from the checkpoint of ``path``: the state as the run
     that wrote it held it, ``snapshot_every`` telling its interval snapshots from the peak's."""
-    if not path.exists():
-        raise CheckpointError(f"{path}: nothing to resume (no load.h5); run without --resume")
-    stored = read_load(path)
+    stored = read_load(_resumable(path))
     if stored.checkpoint is None:
         raise CheckpointError(f"{path}: the file holds no checkpoint to resume from")
     _restore(engine, stored.checkpoint, test)
@@ -236,34 +237,45 @@ def _split_peak_snapshot(stored: LoadFile, snapshot_every: int) -> tuple[list, S
     return others, peak
 
 
+def _resumable(path: Path) -> Path:
+    """``path``, or CheckpointError if there is no load.h5 to resume."""
+    if not path.exists():
+        raise CheckpointError(f"{path}: nothing to resume (no load.h5); run without --resume")
+    return path
+
+
 @dataclass
 class LoadScene:
-    """The bonded sample of a run folder, ready to load: its engine and where it came from."""
+    """The bonded sample of a run folder, ready to load: its engine, its config (the one
+    stored in bonds.h5 with the ``--set`` ``overrides``) and where it came from."""
 
     engine: Engine
     config: Config
     pack: PackFile
     bonded: BondsFile
     bonds_path: Path
+    overrides: list[str]
 
 
-def load_scene(run_dir: Path, progress: Progress) -> LoadScene:
-    """The engine of ``run_dir``'s bonded sample (bonding it first if bonds.h5 is missing),
-    with the run's step parameters and energy tracking, its walls at rest."""
+def load_scene(run_dir: Path, progress: Progress, overrides: Sequence[str] = ()) -> LoadScene:
+    """The engine of ``run_dir``'s bonded sample (bonding it first, with ``overrides``, if
+    bonds.h5 is missing), with the run's step parameters and energy tracking, its walls at
+    rest. ``overrides``: ``--set`` strings of keys of ``config.branch_keys("load")``."""
     bonds_path = run_dir / "bonds.h5"
     if not bonds_path.exists():
-        bond_stage.run(run_dir, progress)
+        bond_stage.run(run_dir, progress, overrides=overrides)
     bonded = read_bonds(bonds_path)
     pack_path = run_dir / "pack.h5"
     if bonded.parent_sha256 and bonded.parent_sha256 != file_sha256(pack_path):
         raise InputFileError(f"{bonds_path} was made from another pack.h5 than {pack_path}; "
                              f"run `granfrac bond {run_dir}` again")
     pack = read_pack(pack_path)
-    config = config_from_yaml_text(bonded.config_yaml, source=str(bonds_path))
+    config = apply_overrides(config_from_yaml_text(bonded.config_yaml, source=str(bonds_path)),
+                             overrides, "load", source=str(bonds_path))
     params = step_parameters(config, track_energy=True,
                              implicit_bonds=config.cohesion.integration == "implicit")
     engine = Engine(pack.bodies, bonded.walls, params, bonded.bonds)
-    return LoadScene(engine, config, pack, bonded, bonds_path)
+    return LoadScene(engine, config, pack, bonded, bonds_path, list(overrides))
 
 
 def drive_walls(engine: Engine, velocity: float) -> None:
@@ -272,10 +284,63 @@ def drive_walls(engine: Engine, velocity: float) -> None:
     engine.set_wall_velocity(WALL_BOTTOM, (0.0, 0.0))
 
 
-def run(run_dir: Path, progress: Progress, resume: bool = False) -> Path:
-    """Compress the sample of ``run_dir`` until it fails; write ``run_dir/load.h5``."""
-    run_dir = Path(run_dir)
-    scene = load_scene(run_dir, progress)
+def _run_overrides(parent: Path, path: Path, overrides: Sequence[str],
+                   resume: bool) -> list[str]:
+    """The ``--set`` overrides of the load run that writes ``path``, checked before anything is
+    written: its config is the one stored in ``parent``'s bonds.h5 (in its pack.h5 before
+    bonding) with these overrides.
+
+    A resumed run keeps the overrides recorded in its load.h5: new ones may repeat them but not
+    change its config. Overrides do not replace a load.h5 made with another config (branch
+    with --out, or delete it); without overrides the run is made again, as it always was. Each
+    refusal is a ConfigError naming the first key that differs.
+    """
+    base = _bonded_config(parent)
+    if resume:
+        recorded = read_attrs(_resumable(path), "load")[1].get("overrides", [])
+        resumed = apply_overrides(base, recorded, "load")
+        change = _first_change(resumed, apply_overrides(resumed, overrides, "load"))
+        if change:
+            key, was, now = change
+            raise ConfigError(f"{path}: --resume continues the run with its own config, and "
+                              f"--set would change {key} from {was!r} to {now!r}; to run with "
+                              f"other values, branch it with --out NEW_DIR (without --resume)")
+        return recorded
+    config = apply_overrides(base, overrides, "load")
+    if overrides and path.exists():
+        change = _first_change(stored_config(path, "load"), config)
+        if change:
+            key, was, now = change
+            raise ConfigError(f"{path} holds a run made with {key} = {was!r}, not {now!r}: "
+                              f"--set does not replace it; give --out NEW_DIR to branch a new "
+                              f"run, or delete {path} first")
+    return list(overrides)
+
+
+def _bonded_config(run_dir: Path) -> Config:
+    """The config stored in ``run_dir``'s bonds.h5 or, before bonding, in its pack.h5."""
+    bonds_path = run_dir / "bonds.h5"
+    if bonds_path.exists():
+        return stored_config(bonds_path, "bond")
+    return stored_config(run_dir / "pack.h5", "pack")
+
+
+def _first_change(old: Config, new: Config) -> tuple | None:
+    """(key, old value, new value) of the first key where two configs differ, or None."""
+    return next(((key, *values) for key, values in differences(old, new).items()), None)
+
+
+def run(run_dir: Path, progress: Progress, resume: bool = False, out: Path | None = None,
+        overrides: Sequence[str] = ()) -> Path:
+    """Compress the sample of ``run_dir`` until it fails; write ``load.h5`` beside it or,
+    branching the run, in ``out`` (stages.branch), which gets its pack.h5 and bonds.h5.
+    ``overrides``: ``--set`` strings of keys of ``config.branch_keys("load")`` (see
+    ``_run_overrides`` for a run that already has a load.h5)."""
+    parent = Path(run_dir)
+    overrides = _run_overrides(parent, (out or parent) / "load.h5", overrides, resume)
+    run_dir = branch_folder(parent, out, [name for name in ("pack.h5", "bonds.h5")
+                                          if (parent / name).exists()])
+    scene = load_scene(run_dir, progress, overrides)
     engine, config, pack, bonded = scene.engine, scene.config, scene.pack, scene.bonded
     bonds_path = scene.bonds_path
     warn_loose_tolerance(config)
@@ -317,8 +382,8 @@ def run(run_dir: Path, progress: Progress, resume: bool = False) -> Path:
                 test.snapshots.append(_snapshot(engine, test))
             if step % loading.checkpoint_every == 0:
                 test.wall_time = time.perf_counter() - started
-                _write(path, engine, test, bonded.config_yaml, bonded.seed, bonds_path,
-                       "running", "")
+                _write(path, engine, test, config.to_yaml(), bonded.seed, bonds_path,
+                       "running", "", scene.overrides)
                 ours = True
     except SimulationError as err:
         if ours:
@@ -329,8 +394,8 @@ def run(run_dir: Path, progress: Progress, resume: bool = False) -> Path:
     if not test.snapshots or test.snapshots[-1].step != engine.step_count:
         test.snapshots.append(_snapshot(engine, test))
     test.wall_time = time.perf_counter() - started
-    _write(path, engine, test, bonded.config_yaml, bonded.seed, bonds_path, "finished",
-           stop_reason)
+    _write(path, engine, test, config.to_yaml(), bonded.seed, bonds_path, "finished",
+           stop_reason, scene.overrides)
     share = test.non_converged / max(engine.step_count, 1)
     if share > config.guards.max_nonconverged_share:
         logger.warning(
