@@ -56,6 +56,7 @@ class Compaction(_Section):
     target_solid_fraction: float = Field(0.84, gt=0, lt=1)
     wall_velocity: float = Field(5e-3, gt=0)
     mix_every: int = Field(500, ge=0)
+    mix_dphi: float = Field(0.005, ge=0, lt=1)
     mix_steps: int = Field(100, ge=1)
     mix_velocity: float = Field(0.05, ge=0)
     mu: float = Field(0.0, ge=0)

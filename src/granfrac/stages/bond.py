@@ -10,6 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Sequence
 
+from granfrac.cohesion.contact_state import contact_state
 from granfrac.cohesion.network import (delaunay_pairs, interior_coordination, interior_mask,
                                        reduce_to_coordination)
 from granfrac.cohesion.parameters import build_bonds, mean_coordination
@@ -45,14 +46,19 @@ def run(run_dir: Path, progress: Progress, out: Path | None = None,
                                        stage_rng(config.seed, "bond", "z_target"))
     bonds = build_bonds(pairs, bodies.center, bodies.angle, bodies.mass, bodies.radius_eq,
                         c.E, c.nu, c.sigma_r, c.R_over_r, c.damping_ratio)
+    # Measured before the lateral walls go: the state in which the paste was set.
+    state = contact_state(bodies, pack.walls, pairs)
     walls = pack.walls.copy()
     walls.active[[WALL_LEFT, WALL_RIGHT]] = False
     attrs = dict(coordination=mean_coordination(bonds, bodies.n),
+                 **state,
                  coordination_delaunay=z_delaunay, coordination_interior=z_interior,
                  n_pairs=len(pairs), n_interactions=bonds.n,
                  **{f"network_{k}": v for k, v in stats.items()})
     path = run_dir / "bonds.h5"
     write_bonds(path, bonds, walls, config.to_yaml(), pack.seed, pack_path,
                 {**attrs, "overrides": list(overrides)})
-    progress("bond", 1, 1, pairs=len(pairs))
+    progress("bond", 1, 1, pairs=len(pairs), touching=state["contact_touching_share"],
+             near=state["contact_near_share"], contacts=state["contact_points_per_grain"],
+             rattlers=state["rattler_share"])
     return path

@@ -7,11 +7,28 @@ at constant speeds chosen so that they arrive together: the faster pair at
 step. With ``compaction.rotation: locked`` the grains translate but do not turn, so that the
 polygons keep the one orientation they were given; they then jam near φ ≈ 0.75 (a regular
 pentagon has no parallel faces, so translated copies never lie face to face), so the default
-lets them turn, which the paper's φ = 0.84 needs (docs/model.md). Every ``mix_every`` steps
-the walls stop, the grains get random velocities (normal, of standard deviation
+lets them turn, which the paper's φ = 0.84 needs (docs/model.md). Every ``mix_every`` steps,
+or sooner once φ has risen by ``mix_dphi`` since the last cycle, the walls stop, the grains get random velocities (normal, of standard deviation
 ``mix_velocity``) and ``mix_steps`` steps are taken with frictionless elastic shocks (e = 1,
 μ = 0), after which every velocity is set to zero (the paper's §3.1). At the target the walls
 stop, a last mixing cycle runs, and a short relaxation removes what overlap the shocks left.
+
+A cadence in φ is the same for every sample size: in steps alone, the walls of a 150-grain
+box travelled 45% of its width between two cycles (7% at 5000 grains) and jammed its wall
+layers at φ ≈ 0.82. Two rules keep the mixing a mixing (docs/fidelity.md):
+
+- the walls outrun the grains of a small box, whose wall layers jam between two cycles: when
+  the overlap exceeds MIX_TRIGGER_OVERLAP a cycle starts at once, out of its cadence; if the
+  walls still cannot be followed (the overlap cannot be relaxed away with the walls stopped),
+  the sample is jammed and compaction stops with the φ reached;
+- each cycle starts from an overlap-free packing at rest (relaxed, quenched) and its kinetic
+  energy is held at the energy given to the grains, rescaling the velocities after each step
+  (an isokinetic gas: the paper's "kinetic energy is not dissipated"). Left to itself, the
+  time-stepped gas does not keep it near the target: a contact shut within a step by its
+  neighbours' shocks stops inelastically, and in the last cycles of the demo 90–95% of the
+  energy was lost (the gas collapsed into clusters of touching grains), while Newton's
+  restitution at the many simultaneous contacts of a caged grain, which has no solution, made
+  the sweep create energy at 150 grains (doubling every step until the guard stopped the run).
 """
 
 from __future__ import annotations
@@ -32,8 +49,12 @@ from granfrac.state import WALL_BOTTOM, WALL_LEFT, WALL_RIGHT, WALL_TOP, Bodies,
 # sweeps a step for forces nobody reads); mixing and the final relaxation follow anyway.
 COMPACTION_TOL = 1e-3
 COMPACTION_MAX_ITER = 200
-# Steps of the final relaxation: each removes a share PACK_OVERLAP_RELAXATION of the overlaps.
+# Steps of a relaxation at most: each removes a share PACK_OVERLAP_RELAXATION of the overlaps;
+# it stops early once no overlap is deeper than RELAXED_OVERLAP.
 RELAX_STEPS = 200
+RELAXED_OVERLAP = 1e-6
+# An overlap this deep while the walls move means they are pushing a jammed layer: mix now.
+MIX_TRIGGER_OVERLAP = 1e-2
 
 
 def wall_speeds(width: float, height: float, final_width: float, final_height: float,
@@ -54,22 +75,35 @@ def _move_walls(engine: Engine, vx: float, vy: float) -> None:
     engine.set_wall_velocity(WALL_TOP, (0.0, -vy))
 
 
-def _mix(engine: Engine, config: Config, rng: np.random.Generator) -> None:
-    """One mixing cycle: random velocities, elastic frictionless shocks, then all at rest."""
+def _mix(engine: Engine, config: Config, rng: np.random.Generator) -> float:
+    """One mixing cycle: random velocities, elastic frictionless shocks, then all at rest.
+
+    Starts from a relaxed packing at rest (spins too) and holds the kinetic energy at the
+    energy given (module docstring); returns the largest share of it that one step lost or,
+    when negative, gained before it was restored.
+    """
     c = config.compaction
     nb = engine.n_bodies
     params = engine.params
-    saved = (params.restitution, params.mu_pp, params.mu_pw, params.tol, params.max_iter)
     _move_walls(engine, 0.0, 0.0)
+    relax_overlaps(engine, config)
+    saved = (params.restitution, params.mu_pp, params.mu_pw, params.tol, params.max_iter)
+    engine.v[:nb, 2] = 0.0
     engine.v[:nb, :2] = rng.normal(0.0, c.mix_velocity, (nb, 2))
+    given = engine.kinetic_energy()
     # Shocks are solved to the full tolerance: a loose solve lets fast grains pass into overlap.
     params.restitution, params.mu_pp, params.mu_pw = 1.0, 0.0, 0.0
     params.tol, params.max_iter = config.solver.tol, config.solver.max_iter
+    lost = 0.0
     for _ in range(c.mix_steps):
         stats = engine.step()
-        check_step(engine, stats, config.guards, "mixing")
+        energy = check_step(engine, stats, config.guards, "mixing")
+        if energy > 0.0:
+            engine.v[:nb] *= np.sqrt(given / energy)
+        lost = max(lost, 1.0 - energy / given)
     params.restitution, params.mu_pp, params.mu_pw, params.tol, params.max_iter = saved
     engine.v[:nb] = 0.0
+    return lost
 
 
 def final_box(grain_area: float, config: Config) -> tuple[float, float]:
@@ -109,9 +143,11 @@ def compact(bodies: Bodies, walls: Walls, config: Config, final_width: float,
     except SimulationError as err:
         if err.cause == "max_steps":
             raise
-        raise SimulationError(f"compaction jammed at φ = {state['phi']:.4f} before reaching "
-                              f"{c.target_solid_fraction:g}: {err.reason}", step=err.step,
-                              cause=err.cause) from err
+        raise SimulationError(
+            f"compaction jammed at φ = {state['phi']:.4f} (walls' box) before reaching "
+            f"{c.target_solid_fraction:g}: {err.reason}; lower "
+            f"compaction.target_solid_fraction, or mix more often (compaction.mix_every)",
+            step=err.step, cause=err.cause) from err
     bodies = engine.bodies()
     bodies.velocity[:] = 0.0
     bodies.omega[:] = 0.0
@@ -124,23 +160,35 @@ def _compact(engine: Engine, config: Config, grain_area: float, target: float, v
     """The moves, mixing cycles and relaxation of ``compact``; ``state["phi"]`` follows φ."""
     c = config.compaction
     n_moves = int(np.ceil(duration / config.time.dt))
-    cycles, largest_overlap = 0, 0.0
-    phi = state["phi"]
+    cycles, triggered, largest_overlap, energy_change = 0, 0, 0.0, 0.0
+    since_mix = 0
+    phi = phi_mixed = state["phi"]
     for move in range(n_moves):
         if engine.step_count >= c.max_steps:
             raise SimulationError(
                 f"compaction did not reach compaction.target_solid_fraction = "
                 f"{c.target_solid_fraction:g} within compaction.max_steps = {c.max_steps}: "
                 f"reached φ = {phi:.4f}", step=engine.step_count, cause="max_steps")
-        if c.mix_every and move and move % c.mix_every == 0:
-            _mix(engine, config, rng)
-            cycles += 1
+        if c.mix_every and (since_mix == c.mix_every
+                            or (c.mix_dphi and phi - phi_mixed >= c.mix_dphi)):
+            energy_change = max(energy_change, _mix(engine, config, rng))
+            cycles, since_mix, phi_mixed = cycles + 1, 0, phi
         # The last move is shortened so that the walls stop on the final box.
         share = min(1.0, duration / config.time.dt - move)
         _move_walls(engine, vx * share, vy * share)
         stats = engine.step()
         check_step(engine, stats, config.guards, "compaction")
         largest_overlap = max(largest_overlap, -stats.min_gap)
+        since_mix += 1
+        if c.mix_every and -stats.min_gap > MIX_TRIGGER_OVERLAP:
+            _move_walls(engine, 0.0, 0.0)
+            if relax_overlaps(engine, config) > MIX_TRIGGER_OVERLAP:
+                raise SimulationError(
+                    f"the walls press a jammed packing: overlaps of {-stats.min_gap:.3g} d "
+                    f"do not relax with the walls stopped", step=engine.step_count,
+                    cause="jammed")
+            energy_change = max(energy_change, _mix(engine, config, rng))
+            cycles, triggered, since_mix, phi_mixed = cycles + 1, triggered + 1, 0, phi
         width, height = engine.box_size()
         phi = state["phi"] = grain_area / (width * height)
         if move % 200 == 0:
@@ -153,11 +201,12 @@ def _compact(engine: Engine, config: Config, grain_area: float, target: float, v
         # A last mixing cycle at the target releases the force chains that the walls built:
         # the grains keep their places but no longer press on one another (only the locations
         # are kept, as in the paper).
-        _mix(engine, config, rng)
+        energy_change = max(energy_change, _mix(engine, config, rng))
         cycles += 1
     remaining_overlap = relax_overlaps(engine, config)
     progress("compaction", n_moves, n_moves, phi=phi, target=target, steps=engine.step_count)
     return dict(compaction_steps=engine.step_count, mixing_cycles=cycles,
+                mixing_cycles_triggered=triggered, mixing_largest_energy_loss=energy_change,
                 compaction_max_overlap=largest_overlap, final_overlap=remaining_overlap)
 
 
@@ -171,4 +220,6 @@ def relax_overlaps(engine: Engine, config: Config) -> float:
         check_step(engine, stats, config.guards, "relaxation")
         engine.v[:nb] = 0.0
         overlap = max(-stats.min_gap, 0.0)
+        if overlap <= RELAXED_OVERLAP:
+            break
     return overlap

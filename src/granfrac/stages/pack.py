@@ -39,13 +39,15 @@ def compact_and_smooth(bodies: Bodies, walls: Walls, config: Config, progress: P
     target = config.compaction.target_solid_fraction
     depth = config.smoothing.depth
     width, height = final_box(float(np.pi * np.sum(bodies.radius_eq**2)), config)
-    totals = dict(compaction_steps=0, mixing_cycles=0, compaction_max_overlap=0.0)
+    summed = ("compaction_steps", "mixing_cycles", "mixing_cycles_triggered")
+    largest = ("compaction_max_overlap", "mixing_largest_energy_loss")
+    totals = dict.fromkeys(summed + largest, 0)
     for adjustment in range(MAX_ADJUSTMENTS + 1):
         bodies, walls, compaction = compact(bodies, walls, config, width, height, rng, progress)
-        totals["compaction_steps"] += compaction["compaction_steps"]
-        totals["mixing_cycles"] += compaction["mixing_cycles"]
-        totals["compaction_max_overlap"] = max(totals["compaction_max_overlap"],
-                                               compaction["compaction_max_overlap"])
+        for key in summed:
+            totals[key] += compaction[key]
+        for key in largest:
+            totals[key] = max(totals[key], compaction[key])
         smoothed, smoothed_walls, smoothing = smooth_at_walls(bodies, walls, config.smoothing)
         phi, _ = solid_fraction(smoothed, smoothed_walls)
         if abs(phi - target) <= PHI_TOLERANCE:
