@@ -93,3 +93,33 @@ def test_inelastic_impact_stays_on_the_wall():
     assert np.ptp(after) < 1e-12
     assert abs(e.v[0, 1]) < 1e-12
     assert 0.5 - after[-1] < 0.05 * 0.1 * np.sqrt(2 * G * 1.5) * 10  # overlap ≤ h(1-θ)|v|
+
+
+@pytest.mark.parametrize("gap_share", [0.25, 0.6, 0.9])
+def test_elastic_shock_reverses_the_velocity_without_overlap(gap_share):
+    """e = 1, no gravity: a disc that free flight would bring past the wall within the step
+    (gap = share × h |u|) rebounds at once with the opposite velocity, and the end-of-step gap
+    equals the starting one (θ = ½), so it never overlaps, whichever half of the step it hits."""
+    h, u = 0.1, 0.2
+    gap = gap_share * h * u
+    e = engine([0.5], [[0.0, 0.5 + gap]], floor(), dt=h, restitution=1.0, mu_pw=0.0)
+    e.v[0, 1] = -u
+    e.step()
+    assert e.v[0, 1] == pytest.approx(u, rel=1e-12)
+    assert e.q[0, 1] - 0.5 == pytest.approx(gap, abs=1e-15)
+
+
+def test_elastic_chain_of_three_conserves_energy_and_momentum():
+    """e = 1: a disc hits two touching discs at rest (the Newton cradle's simultaneous case).
+    The sweep's answer conserves momentum, and kinetic energy to the solver tolerance; the
+    positions never overlap."""
+    u = 0.1
+    e = engine([0.5, 0.5, 0.5], [[0.0, 0.0], [1.0 + 0.5 * 0.1 * u, 0.0], [2.0 + 0.5 * 0.1 * u,
+               0.0]], no_walls(), dt=0.1, restitution=1.0, mu_pp=0.0, tol=1e-12)
+    e.v[0, 0] = u
+    energy = e.kinetic_energy()
+    for _ in range(50):
+        stats = e.step()
+        assert stats.min_gap > -1e-12
+    assert np.sum(e.v[:3, 0] * e.mass) == pytest.approx(e.mass[0] * u, rel=1e-9)
+    assert e.kinetic_energy() == pytest.approx(energy, rel=1e-6)

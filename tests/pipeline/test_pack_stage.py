@@ -193,13 +193,29 @@ def test_same_seed_same_packing_other_seed_another(packed_run, tmp_path):
         assert not np.array_equal(a["bodies/center"][()], c["bodies/center"][()])
 
 
-def test_unreachable_target_stops_with_exit_code_1_and_the_fraction_reached(tmp_path):
+def test_unreachable_target_stops_as_jammed_with_the_fraction_reached(tmp_path):
+    """Beyond the jamming point the walls press grains they cannot move: the message says
+    jammed, names the φ reached and the keys to change; exit code 1, no file."""
     config = write_config(tmp_path / "dense.yaml", {"particles": {"n": 60},
                                                     "compaction": {"target_solid_fraction": 0.95}})
     result = invoke("pack", config, "--out", tmp_path / "dense")
     assert result.exit_code == 1
-    assert "φ =" in result.output and "0.95" in result.output
+    assert "jammed at φ = 0.8" in result.output and "0.95" in result.output
+    assert "compaction.target_solid_fraction" in result.output
     assert not (tmp_path / "dense" / "pack.h5").exists()
+
+
+def test_150_grains_pack_at_the_paper_fraction_without_overlap(tmp_path):
+    """The paper's φ = 0.84 at 150 grains (its mixing shocks used to overlap by 0.1 d and stop
+    the run), with no overlap left (the relaxation's 1e-6 d) and the mixing energy held."""
+    config = write_config(tmp_path / "small.yaml", {"particles": {"n": 150},
+                                                    "compaction": {"target_solid_fraction": 0.84}})
+    assert invoke("pack", config, "--out", tmp_path / "small").exit_code == 0
+    attrs = read_pack(tmp_path / "small" / "pack.h5").attrs
+    assert attrs["solid_fraction"] == pytest.approx(0.84, abs=0.001)
+    assert attrs["final_overlap"] <= 1e-6
+    # One cycle per rise of φ by compaction.mix_dphi = 0.005 at least, from the deposit (~0.6).
+    assert attrs["mixing_cycles"] >= (0.84 - 0.6) / 0.005 - 1
 
 
 def test_loose_target(tmp_path):

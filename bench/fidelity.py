@@ -1,0 +1,129 @@
+"""The fidelity studies of docs/fidelity.md: E_M against sample size, solid fraction and z.
+
+    python bench/fidelity.py size   # N = 400, 1000, 2500, 5000 at φ = 0.84 and 0.72, 2 seeds
+    python bench/fidelity.py fig5   # φ = 0.60 ... 0.84 at N = 2500, 2 seeds (the paper's Fig. 5)
+    python bench/fidelity.py fig6   # z = 6, 5, 4, 3 on one packing per seed (the paper's Fig. 6)
+    python bench/fidelity.py table  # the tables of every run done so far, as markdown
+
+Every run is `granfrac pack configs/paper.yaml --set ...`, then `granfrac load` and
+`granfrac report`, in runs/fidelity/<case>; the z runs branch from their packing with
+`granfrac bond RUN --out NEW --set cohesion.z_target=z`. A run whose summary.json exists is
+not run again, so an interrupted study continues where it stopped. Runs go two at a time, each
+on one thread, the longest first. Loading at 5e-5 (2.5x the paper's 2e-5, as configs/demo.yaml)
+with solver.tol = 5e-5: the E_M of a 400-grain sample changes by less than 5% between the two
+speeds (docs/accuracy.md); the quasi-static warning of each run says where that fails.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+RUNS = ROOT / "runs" / "fidelity"
+LOADING = ["loading.velocity=5e-5", "solver.tol=5e-5", "loading.max_strain=0.012"]
+SEEDS = (1, 2)
+
+
+def case_dir(n: int, phi: float, seed: int, z: float | None = None) -> Path:
+    name = f"N{n}_phi{phi:.2f}_s{seed}" + ("" if z is None else f"_z{z:g}")
+    return RUNS / name
+
+
+def granfrac(*args: str) -> None:
+    env = dict(os.environ, NUMBA_NUM_THREADS="1")
+    subprocess.run([sys.executable, "-m", "granfrac", *args], check=True, env=env,
+                   stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+
+
+def run_case(n: int, phi: float, seed: int, z: float | None = None) -> Path:
+    """Pack (or reuse the packing of z = None), bond, load and report one case."""
+    folder = case_dir(n, phi, seed, z)
+    if (folder / "report" / "summary.json").exists():
+        return folder
+    start = time.time()
+    pack_dir = case_dir(n, phi, seed)
+    if not (pack_dir / "pack.h5").exists():
+        granfrac("pack", "configs/paper.yaml", "--out", str(pack_dir),
+                 *sum((["--set", s] for s in [f"particles.n={n}", f"seed={seed}",
+                                              f"compaction.target_solid_fraction={phi}",
+                                              *LOADING]), []))
+    if z is not None:
+        granfrac("bond", str(pack_dir), "--out", str(folder), "--set", f"cohesion.z_target={z}")
+    granfrac("load", str(folder))
+    granfrac("report", str(folder))
+    print(f"{folder.name}: {time.time() - start:.0f} s", flush=True)
+    return folder
+
+
+def cases(study: str) -> list[tuple]:
+    if study == "size":
+        return [(n, phi, s, None) for n in (5000, 2500, 1000, 400) for phi in (0.84, 0.72)
+                for s in SEEDS]
+    if study == "fig5":
+        return [(2500, phi, s, None) for phi in (0.60, 0.66, 0.72, 0.78, 0.84) for s in SEEDS]
+    if study == "fig6":
+        return [(2500, 0.84, s, z) for z in (5.0, 4.0, 3.0) for s in SEEDS]
+    raise SystemExit(f"unknown study {study!r}")
+
+
+def summary_row(folder: Path) -> dict | None:
+    path = folder / "report" / "summary.json"
+    if not path.exists():
+        return None
+    s = json.loads(path.read_text())
+    state = s.get("contact_state") or {}
+    return dict(case=folder.name, n=s["n_particles"], phi=s["solid_fraction"],
+                z=s["coordination"], E_M=s["young_modulus"], peak_stress=s["peak_stress"],
+                peak_strain=s["peak_strain"], touching=state.get("touching_share"),
+                near=state.get("near_share"), steps=s["steps"], wall_time_s=s["wall_time_s"],
+                mismatch=s["quasi_static_mismatch"])
+
+
+def table() -> str:
+    rows = [r for r in map(summary_row, sorted(RUNS.glob("*"))) if r]
+    head = ("| case | N | φ | z | E_M/E | σ_peak/E | ε_peak | touching | ≤1e-3 d | steps | "
+            "wall s | top/bottom |")
+    lines = [head, "|" + "---|" * 12]
+    for r in rows:
+        lines.append(f"| {r['case']} | {r['n']} | {r['phi']:.3f} | {r['z']:.2f} | "
+                     f"{r['E_M']:.3f} | {r['peak_stress']:.3e} | {r['peak_strain']:.3e} | "
+                     f"{_share(r['touching'])} | {_share(r['near'])} | {r['steps']} | "
+                     f"{r['wall_time_s']:.0f} | {r['mismatch']:.3f} |")
+    return "\n".join(lines)
+
+
+def _share(value) -> str:
+    return "–" if value is None else f"{100 * value:.1f}%"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("study", choices=["size", "fig5", "fig6", "table"])
+    parser.add_argument("--lanes", type=int, default=2, help="runs at once (one thread each)")
+    args = parser.parse_args()
+    if args.study == "table":
+        print(table())
+        return
+    todo = cases(args.study)
+    if args.study == "fig6":
+        # The packings first: the z runs branch from them.
+        for n, phi, s, _ in todo[:len(SEEDS)]:
+            run_case(n, phi, s)
+    with ThreadPoolExecutor(args.lanes) as pool:
+        for future in [pool.submit(run_case, *c) for c in todo]:
+            try:
+                future.result()
+            except subprocess.CalledProcessError as err:
+                print(f"failed: {' '.join(err.cmd[2:5])}: {err.stderr.decode()[-300:]}",
+                      flush=True)
+
+
+if __name__ == "__main__":
+    main()
