@@ -73,6 +73,19 @@ def cases(study: str) -> list[tuple]:
     raise SystemExit(f"unknown study {study!r}")
 
 
+def affine_of(folder: Path) -> float:
+    """The network's affine modulus (cohesion.affine), from the run's files."""
+    from granfrac.cohesion.affine import affine_modulus
+    from granfrac.io.bonds import read_bonds
+    from granfrac.io.pack import read_pack
+    from granfrac.stages.sample import box_size
+
+    pack, bonds = read_pack(folder / "pack.h5"), read_bonds(folder / "bonds.h5").bonds
+    width, height = box_size(pack.walls)
+    return affine_modulus(bonds.i, bonds.j, bonds.kn, bonds.kt, pack.bodies.center,
+                          width * height)
+
+
 def summary_row(folder: Path) -> dict | None:
     path = folder / "report" / "summary.json"
     if not path.exists():
@@ -80,7 +93,8 @@ def summary_row(folder: Path) -> dict | None:
     s = json.loads(path.read_text())
     state = s.get("contact_state") or {}
     return dict(case=folder.name, n=s["n_particles"], phi=s["solid_fraction"],
-                z=s["coordination"], E_M=s["young_modulus"], peak_stress=s["peak_stress"],
+                z=s["coordination"], E_M=s["young_modulus"], E_aff=affine_of(folder),
+                peak_stress=s["peak_stress"],
                 peak_strain=s["peak_strain"], touching=state.get("touching_share"),
                 near=state.get("near_share"), steps=s["steps"], wall_time_s=s["wall_time_s"],
                 mismatch=s["quasi_static_mismatch"])
@@ -88,12 +102,13 @@ def summary_row(folder: Path) -> dict | None:
 
 def table() -> str:
     rows = [r for r in map(summary_row, sorted(RUNS.glob("*"))) if r]
-    head = ("| case | N | φ | z | E_M/E | σ_peak/E | ε_peak | touching | ≤1e-3 d | steps | "
-            "wall s | top/bottom |")
-    lines = [head, "|" + "---|" * 12]
+    head = ("| case | N | φ | z | E_M/E | E_M/E_aff | σ_peak/E | ε_peak | touching | ≤1e-3 d | "
+            "steps | wall s | top/bottom |")
+    lines = [head, "|" + "---|" * 13]
     for r in rows:
         lines.append(f"| {r['case']} | {r['n']} | {r['phi']:.3f} | {r['z']:.2f} | "
-                     f"{r['E_M']:.3f} | {r['peak_stress']:.3e} | {r['peak_strain']:.3e} | "
+                     f"{r['E_M']:.3f} | {r['E_M'] / r['E_aff']:.2f} | {r['peak_stress']:.3e} | "
+                     f"{r['peak_strain']:.3e} | "
                      f"{_share(r['touching'])} | {_share(r['near'])} | {r['steps']} | "
                      f"{r['wall_time_s']:.0f} | {r['mismatch']:.3f} |")
     return "\n".join(lines)

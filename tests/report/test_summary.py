@@ -18,7 +18,7 @@ from granfrac.report.summary import (AT_PEAK_SHARE, CONTACT_STATE_ATTRS, JUST_BE
 SUMMARY_KEYS = {"n_particles", "solid_fraction", "coordination", "young_modulus", "peak_stress",
                 "peak_strain", "broken_fraction_at_peak", "broken_fraction_final", "steps",
                 "wall_time_s", "quasi_static_mismatch", "solver", "young_modulus_fit",
-                "contact_state", "warnings"}
+                "contact_state", "affine_modulus", "warnings"}
 
 
 def noisy_curve(slope: float, noise: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -130,6 +130,7 @@ def test_summary_json_has_every_key_with_the_run_s_values(reported_run):
     # Walls within 4% of the peak stress: quasi-static. A bonds.h5 without the contact state.
     assert summary["warnings"] == []
     assert summary["contact_state"] == dict.fromkeys(CONTACT_STATE_ATTRS)
+    assert summary["affine_modulus"] is None
 
 
 def unsteady_summary(run) -> dict:

@@ -60,8 +60,12 @@ class Stage:
 def contact_state(bond_attrs: dict) -> dict:
     """summary.json's ``contact_state``: how the grains touched when the bonds were set, as
     bonds.h5 records it (cohesion.contact_state); null values for files written before it did."""
-    return {key: None if bond_attrs.get(name) is None else float(bond_attrs[name])
-            for key, name in CONTACT_STATE_ATTRS.items()}
+    return {key: _optional_float(bond_attrs.get(name)) for key, name in CONTACT_STATE_ATTRS.items()}
+
+
+def _optional_float(value) -> float | None:
+    """A stored number as a float, None for a file written before it was stored."""
+    return None if value is None else float(value)
 
 
 def run_warnings(load) -> list[str]:
@@ -99,6 +103,7 @@ def summarize(pack, bonds, load) -> dict:
         },
         "young_modulus_fit": fit.summary(),
         "contact_state": contact_state(bonds.attrs),
+        "affine_modulus": _optional_float(bonds.attrs.get("affine_modulus")),
         "warnings": run_warnings(load),
     }
 

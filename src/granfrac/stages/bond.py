@@ -10,6 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Sequence
 
+from granfrac.cohesion.affine import affine_modulus
 from granfrac.cohesion.contact_state import contact_state
 from granfrac.cohesion.network import (delaunay_pairs, interior_coordination, interior_mask,
                                        reduce_to_coordination)
@@ -20,6 +21,7 @@ from granfrac.io.pack import read_pack
 from granfrac.progress import Progress
 from granfrac.rng import stage_rng
 from granfrac.stages.branch import branch_folder
+from granfrac.stages.sample import box_size
 from granfrac.state import WALL_LEFT, WALL_RIGHT
 
 
@@ -50,7 +52,10 @@ def run(run_dir: Path, progress: Progress, out: Path | None = None,
     state = contact_state(bodies, pack.walls, pairs)
     walls = pack.walls.copy()
     walls.active[[WALL_LEFT, WALL_RIGHT]] = False
+    width, height = box_size(pack.walls)
     attrs = dict(coordination=mean_coordination(bonds, bodies.n),
+                 affine_modulus=affine_modulus(bonds.i, bonds.j, bonds.kn, bonds.kt,
+                                               bodies.center, width * height),
                  **state,
                  coordination_delaunay=z_delaunay, coordination_interior=z_interior,
                  n_pairs=len(pairs), n_interactions=bonds.n,
@@ -58,7 +63,7 @@ def run(run_dir: Path, progress: Progress, out: Path | None = None,
     path = run_dir / "bonds.h5"
     write_bonds(path, bonds, walls, config.to_yaml(), pack.seed, pack_path,
                 {**attrs, "overrides": list(overrides)})
-    progress("bond", 1, 1, pairs=len(pairs), touching=state["contact_touching_share"],
+    progress("bond", 1, 1, pairs=len(pairs), affine_E=attrs["affine_modulus"], touching=state["contact_touching_share"],
              near=state["contact_near_share"], contacts=state["contact_points_per_grain"],
              rattlers=state["rattler_share"])
     return path
