@@ -3,6 +3,7 @@
     python bench/fidelity.py size   # N = 400, 1000, 2500, 5000 at φ = 0.84 and 0.72, 2 seeds
     python bench/fidelity.py fig5   # φ = 0.60 ... 0.84 at N = 2500, 2 seeds (the paper's Fig. 5)
     python bench/fidelity.py fig6   # z = 6, 5, 4, 3 on one packing per seed (the paper's Fig. 6)
+    python bench/fidelity.py all    # all three, Figs. 5 and 6 before the rest of the size table
     python bench/fidelity.py table  # the tables of every run done so far, as markdown
 
 Every run is `granfrac pack configs/paper.yaml --set ...`, then `granfrac load` and
@@ -54,15 +55,36 @@ def run_case(n: int, phi: float, seed: int, z: float | None = None) -> Path:
                  *sum((["--set", s] for s in [f"particles.n={n}", f"seed={seed}",
                                               f"compaction.target_solid_fraction={phi}",
                                               *LOADING]), []))
-    if z is not None:
+    if z is not None and not (folder / "bonds.h5").exists():
         granfrac("bond", str(pack_dir), "--out", str(folder), "--set", f"cohesion.z_target={z}")
-    granfrac("load", str(folder))
+    if not finished(folder):
+        granfrac("load", str(folder))
     granfrac("report", str(folder))
     print(f"{folder.name}: {time.time() - start:.0f} s", flush=True)
     return folder
 
 
+def finished(folder: Path) -> bool:
+    """Whether the run's load.h5 ran to its stop criterion."""
+    import h5py
+
+    path = folder / "load.h5"
+    if not path.exists():
+        return False
+    with h5py.File(path, "r") as f:
+        return f.attrs.get("status") == "finished"
+
+
 def cases(study: str) -> list[tuple]:
+    if study == "all":
+        # Figs. 5 and 6 and the size table, the ones most needed first.
+        size = cases("size")
+        first = [c for c in size if c[0] == 5000 and c[1] == 0.84]
+        fig5 = [c for c in cases("fig5") if c not in size]
+        late = [c for c in size if c[0] == 5000 and c[1] == 0.72]
+        rest = [c for c in size if c not in first and c not in late]
+        return first + [c for c in rest if c[0] == 2500] + fig5 + cases("fig6") + [
+            c for c in rest if c[0] != 2500] + late
     if study == "size":
         return [(n, phi, s, None) for n in (5000, 2500, 1000, 400) for phi in (0.84, 0.72)
                 for s in SEEDS]
@@ -120,17 +142,13 @@ def _share(value) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("study", choices=["size", "fig5", "fig6", "table"])
+    parser.add_argument("study", choices=["all", "size", "fig5", "fig6", "table"])
     parser.add_argument("--lanes", type=int, default=2, help="runs at once (one thread each)")
     args = parser.parse_args()
     if args.study == "table":
         print(table())
         return
     todo = cases(args.study)
-    if args.study == "fig6":
-        # The packings first: the z runs branch from them.
-        for n, phi, s, _ in todo[:len(SEEDS)]:
-            run_case(n, phi, s)
     with ThreadPoolExecutor(args.lanes) as pool:
         for future in [pool.submit(run_case, *c) for c in todo]:
             try:
