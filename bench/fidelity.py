@@ -3,6 +3,7 @@
     python bench/fidelity.py size   # N = 400, 1000, 2500, 5000 at φ = 0.84 and 0.72, 2 seeds
     python bench/fidelity.py fig5   # φ = 0.60 ... 0.84 at N = 2500, 2 seeds (the paper's Fig. 5)
     python bench/fidelity.py fig6   # z = 6, 5, 4, 3 on one packing per seed (the paper's Fig. 6)
+    python bench/fidelity.py numerics  # dt / 2, tol / 10 and the paper's speed at 1000 grains
     python bench/fidelity.py all    # all three, Figs. 5 and 6 before the rest of the size table
     python bench/fidelity.py table  # the tables of every run done so far, as markdown
 
@@ -32,8 +33,11 @@ LOADING = ["loading.velocity=5e-5", "solver.tol=5e-5", "loading.max_strain=0.012
 SEEDS = (1, 2)
 
 
-def case_dir(n: int, phi: float, seed: int, z: float | None = None) -> Path:
+def case_dir(n: int, phi: float, seed: int, z: float | None = None,
+             load_sets: tuple[str, ...] = ()) -> Path:
     name = f"N{n}_phi{phi:.2f}_s{seed}" + ("" if z is None else f"_z{z:g}")
+    name += "".join(f"_{key.split('.')[-1]}{value}" for key, value in
+                    (setting.split("=") for setting in load_sets))
     return RUNS / name
 
 
@@ -43,9 +47,11 @@ def granfrac(*args: str) -> None:
                    stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
 
 
-def run_case(n: int, phi: float, seed: int, z: float | None = None) -> Path:
-    """Pack (or reuse the packing of z = None), bond, load and report one case."""
-    folder = case_dir(n, phi, seed, z)
+def run_case(n: int, phi: float, seed: int, z: float | None = None,
+             load_sets: tuple[str, ...] = ()) -> Path:
+    """Pack (or reuse the packing of z = None), bond, load and report one case; ``load_sets``
+    branch the load from the case's bonds with other loading or solver settings."""
+    folder = case_dir(n, phi, seed, z, load_sets)
     if (folder / "report" / "summary.json").exists():
         return folder
     start = time.time()
@@ -57,7 +63,13 @@ def run_case(n: int, phi: float, seed: int, z: float | None = None) -> Path:
                                               *LOADING]), []))
     if z is not None and not (folder / "bonds.h5").exists():
         granfrac("bond", str(pack_dir), "--out", str(folder), "--set", f"cohesion.z_target={z}")
-    if not finished(folder):
+    if load_sets and not finished(folder):
+        base = case_dir(n, phi, seed, z)
+        if not (base / "bonds.h5").exists():
+            granfrac("bond", str(base))
+        granfrac("load", str(base), "--out", str(folder),
+                 *sum((["--set", setting] for setting in load_sets), []))
+    elif not finished(folder):
         granfrac("load", str(folder))
     granfrac("report", str(folder))
     print(f"{folder.name}: {time.time() - start:.0f} s", flush=True)
@@ -84,7 +96,7 @@ def cases(study: str) -> list[tuple]:
         late = [c for c in size if c[0] == 5000 and c[1] == 0.72]
         rest = [c for c in size if c not in first and c not in late]
         return first + [c for c in rest if c[0] == 2500] + fig5 + cases("fig6") + [
-            c for c in rest if c[0] != 2500] + late
+            c for c in rest if c[0] != 2500] + cases("numerics") + late
     if study == "size":
         return [(n, phi, s, None) for n in (5000, 2500, 1000, 400) for phi in (0.84, 0.72)
                 for s in SEEDS]
@@ -92,6 +104,12 @@ def cases(study: str) -> list[tuple]:
         return [(2500, phi, s, None) for phi in (0.60, 0.66, 0.72, 0.78, 0.84) for s in SEEDS]
     if study == "fig6":
         return [(2500, 0.84, s, z) for z in (5.0, 4.0, 3.0) for s in SEEDS]
+    if study == "numerics":
+        # One packing per φ at 1000 grains: half the step, a tenth of the tolerance, the
+        # paper's loading speed.
+        return [(1000, phi, 1, None, sets) for phi in (0.84, 0.72)
+                for sets in (("time.dt=0.05",), ("solver.tol=5e-6",),
+                             ("loading.velocity=2e-5", "solver.tol=2e-5"))]
     raise SystemExit(f"unknown study {study!r}")
 
 
@@ -142,7 +160,7 @@ def _share(value) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("study", choices=["all", "size", "fig5", "fig6", "table"])
+    parser.add_argument("study", choices=["all", "size", "fig5", "fig6", "numerics", "table"])
     parser.add_argument("--lanes", type=int, default=2, help="runs at once (one thread each)")
     args = parser.parse_args()
     if args.study == "table":
