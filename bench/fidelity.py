@@ -5,7 +5,9 @@
     python bench/fidelity.py fig6   # z = 6, 5, 4, 3 on one packing per seed (the paper's Fig. 6)
     python bench/fidelity.py numerics  # dt / 2, tol / 10 and the paper's speed at 1000 grains
     python bench/fidelity.py all    # all three, Figs. 5 and 6 before the rest of the size table
-    python bench/fidelity.py table  # the tables of every run done so far, as markdown
+    python bench/fidelity.py rest   # what docs/fidelity.md ran after `size` (Fig. 5 short runs)
+    python bench/fidelity.py table  # the table of every run done so far, as markdown, and the
+                                    # figures docs/fidelity_fig5.png, docs/fidelity_fig6.png
 
 Every run is `granfrac pack configs/paper.yaml --set ...`, then `granfrac load` and
 `granfrac report`, in runs/fidelity/<case>; the z runs branch from their packing with
@@ -88,6 +90,15 @@ def finished(folder: Path) -> bool:
 
 
 def cases(study: str) -> list[tuple]:
+    if study == "rest":
+        # After the size table without its 5000-grain φ 0.72 pair: Fig. 5's other fractions
+        # (E_M only: they stop at ε = 2.5e-3), Fig. 6 and the numerics, seed 1 first.
+        short = ("loading.max_strain=0.0025",)
+        fig5 = [(2500, phi, s, None, short) for s in SEEDS for phi in (0.60, 0.66, 0.78)]
+        fig6 = cases("fig6")
+        numerics = cases("numerics")
+        return (fig5 + fig6[::2] + numerics[:2] + fig6[1::2] + numerics[2:]
+                + [c for c in cases("size") if c[0] == 5000 and c[1] == 0.72])
     if study == "all":
         # Figs. 5 and 6 and the size table, the ones most needed first.
         size = cases("size")
@@ -154,17 +165,61 @@ def table() -> str:
     return "\n".join(lines)
 
 
+def figures(out: Path) -> None:
+    """docs/fidelity_fig5.png (E_M against φ at 2500 grains, with the network's affine
+    estimate) and docs/fidelity_fig6.png (stress–strain for z = 6, 5, 4, 3 on one packing)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from granfrac.curve import axial_stress
+    from granfrac.io.load import read_load
+
+    folders = sorted(RUNS.glob("N2500_phi*_s?")) + sorted(RUNS.glob("N2500_phi*_s?_max_strain*"))
+    rows = sorted((r for r in map(summary_row, folders) if r), key=lambda r: r["phi"])
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    for seed, marker in zip(SEEDS, "os"):
+        mine = [r for r in rows if r["case"].endswith(f"_s{seed}")]
+        ax.plot([r["phi"] for r in mine], [r["E_M"] for r in mine], marker, ls="-",
+                label=f"E_M, seed {seed}")
+        ax.plot([r["phi"] for r in mine], [r["E_aff"] for r in mine], marker, ls=":",
+                mfc="none", color="grey", label=f"affine network estimate, seed {seed}")
+    ax.set(xlabel="solid fraction φ", ylabel="E_M / E", title="2500 pentagons (paper's Fig. 5)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "fidelity_fig5.png", dpi=120)
+
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    for seed, style in zip(SEEDS, ("-", "--")):
+        for z, color in zip((None, 5.0, 4.0, 3.0), ("C0", "C1", "C2", "C3")):
+            folder = case_dir(2500, 0.84, seed, z)
+            if not finished(folder):
+                continue
+            load = read_load(folder / "load.h5")
+            label = f"z = {'6' if z is None else f'{z:g}'}" if seed == SEEDS[0] else None
+            ax.plot(load.series["strain"], axial_stress(load.series), style, color=color,
+                    lw=1, label=label)
+    ax.set(xlabel="axial strain ε", ylabel="σ / E",
+           title="2500 pentagons, φ 0.84, z reduced on one packing\n(paper's Fig. 6; dashed: "
+                 "seed 2)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "fidelity_fig6.png", dpi=120)
+
+
 def _share(value) -> str:
     return "–" if value is None else f"{100 * value:.1f}%"
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("study", choices=["all", "size", "fig5", "fig6", "numerics", "table"])
+    parser.add_argument("study", choices=["all", "size", "rest", "fig5", "fig6", "numerics", "table"])
     parser.add_argument("--lanes", type=int, default=2, help="runs at once (one thread each)")
     args = parser.parse_args()
     if args.study == "table":
         print(table())
+        figures(ROOT / "docs")
         return
     todo = cases(args.study)
     with ThreadPoolExecutor(args.lanes) as pool:
