@@ -91,7 +91,8 @@ _config_argument = click.argument("config", type=click.Path(dir_okay=False, path
 _out_option = click.option("--out", type=click.Path(file_okay=False, path_type=Path),
                            metavar="RUN_DIR", help="Run folder [default: runs/<name>].")
 _set_option = click.option("--set", "overrides", multiple=True, metavar="KEY.PATH=VALUE",
-                           help="Override a config key, e.g. cohesion.sigma_r=0.01 (repeatable).")
+                           help="Override a config key, e.g. solver.tol=1e-5 (repeatable); bond "
+                                "and load take the keys they read.")
 _run_dir_argument = click.argument("run_dir", required=False,
                                    type=click.Path(exists=True, file_okay=False, path_type=Path))
 _branch_option = click.option("--out", type=click.Path(file_okay=False, path_type=Path),
