@@ -81,11 +81,15 @@ def packed_run(tmp_path_factory):
     return root / "run"
 
 
+def stage_on_copy(source: Path, run: Path, command: str) -> Path:
+    """``run``: a copy of the run folder ``source`` on which ``granfrac command`` succeeded."""
+    shutil.copytree(source, run)
+    result = invoke(command, run)
+    assert result.exit_code == 0, result.output
+    return run
+
+
 @pytest.fixture(scope="session")
 def loaded_run(packed_run, tmp_path_factory):
     """The tiny sample bonded (by load) and compressed to fracture: RUN_DIR with load.h5."""
-    run = tmp_path_factory.mktemp("loaded") / "run"
-    shutil.copytree(packed_run, run)
-    result = invoke("load", run)
-    assert result.exit_code == 0, result.output
-    return run
+    return stage_on_copy(packed_run, tmp_path_factory.mktemp("loaded") / "run", "load")

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import invoke, write_config
+from conftest import invoke, stage_on_copy, write_config
 from granfrac import sweep
 from granfrac.config import config_from_yaml_text, differences
 from granfrac.io.bonds import read_bonds
@@ -42,11 +42,7 @@ def stored(path: Path):
 @pytest.fixture(scope="module")
 def bonded(packed_run, tmp_path_factory):
     """A copy of the tiny packing, bonded: RUN_DIR with pack.h5 and bonds.h5."""
-    run = tmp_path_factory.mktemp("branch") / "bonded"
-    shutil.copytree(packed_run, run)
-    result = invoke("bond", run)
-    assert result.exit_code == 0, result.output
-    return run
+    return stage_on_copy(packed_run, tmp_path_factory.mktemp("branch") / "bonded", "bond")
 
 
 def test_bond_branch_stores_and_records_its_overrides(packed_run, tmp_path):
