@@ -66,6 +66,7 @@ class Compaction(_Section):
 
 class Smoothing(_Section):
     depth: float = Field(0.1, ge=0)
+    min_coverage: float = Field(0.15, ge=0, lt=1)
     min_area_fraction: float = Field(0.5, gt=0, le=1)
 
 

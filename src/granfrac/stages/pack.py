@@ -27,17 +27,19 @@ from granfrac.stages.sample import (discs_to_polygons, rescale_to_units, smooth_
 
 # The smoothed solid fraction is brought this close to the target by shrinking the box.
 PHI_TOLERANCE = 1e-3
+ASPECT_TOLERANCE = 5e-3
 MAX_ADJUSTMENTS = 3
 
 
 def compact_and_smooth(bodies: Bodies, walls: Walls, config: Config, progress: Progress):
-    """Phases 3–6. Smoothing cuts some grain area away with the strips at the walls, so after a
-    first compaction to the target's box the box is shrunk (both sides alike, keeping the aspect
-    ratio) until the smoothed sample is within PHI_TOLERANCE of the target, at most
-    MAX_ADJUSTMENTS times. Returns (bodies, walls, compaction stats, smoothing stats)."""
+    """Phases 3–6. Smoothing cuts some grain area away with the strips at the walls (deeper
+    where a wall would be too sparsely covered), so after a first compaction to the target's
+    box the box is resized (its width to the target's φ, its height to the aspect ratio plus
+    the cuts) until the smoothed sample is within PHI_TOLERANCE of the target φ and
+    ASPECT_TOLERANCE of the aspect ratio, at most MAX_ADJUSTMENTS times. Returns (bodies,
+    walls, compaction stats, smoothing stats)."""
     rng = stage_rng(config.seed, "pack", "mixing")
     target = config.compaction.target_solid_fraction
-    depth = config.smoothing.depth
     width, height = final_box(float(np.pi * np.sum(bodies.radius_eq**2)), config)
     summed = ("compaction_steps", "mixing_cycles", "mixing_cycles_triggered")
     largest = ("compaction_max_overlap", "mixing_largest_energy_loss")
@@ -49,11 +51,14 @@ def compact_and_smooth(bodies: Bodies, walls: Walls, config: Config, progress: P
         for key in largest:
             totals[key] = max(totals[key], compaction[key])
         smoothed, smoothed_walls, smoothing = smooth_at_walls(bodies, walls, config.smoothing)
-        phi, _ = solid_fraction(smoothed, smoothed_walls)
-        if abs(phi - target) <= PHI_TOLERANCE:
+        phi, aspect = solid_fraction(smoothed, smoothed_walls)
+        if (abs(phi - target) <= PHI_TOLERANCE
+                and abs(aspect - config.box.aspect_ratio) <= ASPECT_TOLERANCE * aspect):
             break
-        shrink = np.sqrt(phi / target)
-        width, height = width * shrink, (height - 2.0 * depth) * shrink + 2.0 * depth
+        # The next box: the smoothed area scaled to the target, and the cuts' depths on top.
+        cut = smoothing["smoothing_depth_bottom"] + smoothing["smoothing_depth_top"]
+        width = width * np.sqrt(phi * aspect / (target * config.box.aspect_ratio))
+        height = config.box.aspect_ratio * width + cut
     compaction.update(totals, box_adjustments=adjustment)
     return smoothed, smoothed_walls, compaction, smoothing
 

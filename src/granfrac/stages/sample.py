@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import shapely
 
 from granfrac.config import Particles, Smoothing
 from granfrac.geometry.clip import clip_to_band
@@ -12,6 +13,9 @@ from granfrac.state import DISC, WALL_BOTTOM, WALL_LEFT, WALL_RIGHT, WALL_TOP, B
 # A vertex lies on a wall when it is this close to it (relative to d): the clipped faces are
 # set exactly on the cut line, so this only absorbs round-off.
 ON_WALL_TOL = 1e-9
+# A cut too sparse to carry the load goes deeper by this step (in d), down to MAX_DEPTH.
+DEPTH_STEP = 0.05
+MAX_DEPTH = 1.0
 
 
 def n_vertices(particles: Particles) -> int:
@@ -61,12 +65,18 @@ def smooth_at_walls(bodies: Bodies, walls: Walls, smoothing: Smoothing):
     """Clip the polygons at ``depth`` inside the top and bottom walls, then move those walls onto
     the cuts, so that the sample meets them with flat faces (the paper's Fig. 2a).
 
-    Grains keeping less than ``min_area_fraction`` of their area are dropped; discs are left
-    as they are. Returns (bodies, walls, stats) with stats the counts of clipped and dropped
-    grains and the share of each wall's width covered by grain faces lying on it.
+    A cut that would leave less than ``min_coverage`` of a wall's width covered by grain faces
+    goes deeper, by DEPTH_STEP at a time (at most MAX_DEPTH): a loose sample (φ 0.60) meets a
+    wall at 0.1 d with a few grains, and the load then goes through one grain. Grains keeping
+    less than ``min_area_fraction`` of their area are dropped; discs are left as they are.
+    Returns (bodies, walls, stats) with stats the counts of clipped and dropped grains, the
+    depth of each cut and the share of each wall's width covered by grain faces lying on it.
     """
-    y_min = walls.point[WALL_BOTTOM, 1] + smoothing.depth
-    y_max = walls.point[WALL_TOP, 1] - smoothing.depth
+    outlines = _outlines(bodies)
+    depth_bottom = _cut_depth(outlines, walls, WALL_BOTTOM, smoothing)
+    depth_top = _cut_depth(outlines, walls, WALL_TOP, smoothing)
+    y_min = walls.point[WALL_BOTTOM, 1] + depth_bottom
+    y_max = walls.point[WALL_TOP, 1] - depth_top
     shapes, centers, angles, n_clipped = [], [], [], 0
     for i in range(bodies.n):
         if bodies.kind[i] == DISC:
@@ -96,9 +106,34 @@ def smooth_at_walls(bodies: Bodies, walls: Walls, smoothing: Smoothing):
     walls.point[WALL_TOP, 1] = y_max
     width, _ = box_size(walls)
     stats = dict(n_clipped=n_clipped, n_dropped=bodies.n - smoothed.n,
+                 smoothing_depth_bottom=depth_bottom, smoothing_depth_top=depth_top,
                  wall_coverage_bottom=_coverage(smoothed, y_min) / width,
                  wall_coverage_top=_coverage(smoothed, y_max) / width)
     return smoothed, walls, stats
+
+
+def _outlines(bodies: Bodies) -> np.ndarray:
+    """The grains as shapely geometries in the world frame (discs as 64-gons)."""
+    shapes = [shapely.Point(bodies.center[i]).buffer(bodies.radius_bound[i], 16)
+              if bodies.kind[i] == DISC else shapely.Polygon(bodies.world_polygon(i))
+              for i in range(bodies.n)]
+    return np.array(shapes, dtype=object)
+
+
+def _cut_depth(outlines: np.ndarray, walls: Walls, wall: int, smoothing: Smoothing) -> float:
+    """Depth of the cut at ``wall``: ``smoothing.depth``, deepened until the grains' chords on
+    the cut line cover ``smoothing.min_coverage`` of the width (smooth_at_walls)."""
+    width, _ = box_size(walls)
+    x0, x1 = walls.point[WALL_LEFT, 0], walls.point[WALL_RIGHT, 0]
+    inward = walls.normal[wall, 1]
+    depth = smoothing.depth
+    while depth < MAX_DEPTH:
+        y = walls.point[wall, 1] + inward * depth
+        chords = shapely.intersection(outlines, shapely.LineString([(x0, y), (x1, y)]))
+        if shapely.length(chords).sum() >= smoothing.min_coverage * width:
+            break
+        depth += DEPTH_STEP
+    return float(depth)
 
 
 def _coverage(bodies: Bodies, y: float) -> float:
