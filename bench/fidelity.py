@@ -208,6 +208,60 @@ def figures(out: Path) -> None:
     fig.savefig(out / "fidelity_fig6.png", dpi=120)
 
 
+def _rows(pattern: str) -> dict[str, dict]:
+    return {r["case"]: r for r in map(summary_row, sorted(RUNS.glob(pattern))) if r}
+
+
+def _pair(rows: list[dict], key: str, fmt: str) -> str:
+    return ", ".join(format(r[key], fmt) for r in rows)
+
+
+def doc_tables() -> str:
+    """The condensed tables of docs/fidelity.md: size, Fig. 5, Fig. 6, numerics."""
+    out = ["size:", "| N | φ | E_M / E (seed 1, 2) | mean | E_M / E_aff | σ_peak / E (1, 2) | "
+           "ε_peak (1, 2) | touching | steps (1, 2) |", "|---|---|---|---|---|---|---|---|---|"]
+    for phi in (0.84, 0.72):
+        for n in (400, 1000, 2500, 5000):
+            rows = [r for r in (summary_row(case_dir(n, phi, s)) for s in SEEDS) if r]
+            if not rows:
+                continue
+            mean = sum(r["E_M"] for r in rows) / len(rows)
+            ratio = sum(r["E_M"] / r["E_aff"] for r in rows) / len(rows)
+            out.append(f"| {n} | {phi:.2f} | {_pair(rows, 'E_M', '.3f')} | {mean:.3f} | "
+                       f"{ratio:.2f} | {_pair(rows, 'peak_stress', '.2e')} | "
+                       f"{_pair(rows, 'peak_strain', '.2e')} | "
+                       f"{', '.join(_share(r['touching']) for r in rows)} | "
+                       f"{_pair(rows, 'steps', 'd')} |")
+    out += ["", "fig5:", "| φ | E_M / E (seed 1, 2) | E_aff / E | E_M / E_aff | touching | "
+            "≤ 1e-3 d |", "|---|---|---|---|---|---|"]
+    for phi in (0.60, 0.66, 0.72, 0.78, 0.84):
+        rows = [r for r in (summary_row(case_dir(2500, phi, s)) or summary_row(
+            case_dir(2500, phi, s, None, ("loading.max_strain=0.0025",))) for s in SEEDS) if r]
+        if rows:
+            out.append(f"| {phi:.2f} | {_pair(rows, 'E_M', '.3f')} | "
+                       f"{_pair(rows, 'E_aff', '.3f')} | "
+                       f"{', '.join(format(r['E_M'] / r['E_aff'], '.2f') for r in rows)} | "
+                       f"{', '.join(_share(r['touching']) for r in rows)} | "
+                       f"{', '.join(_share(r['near']) for r in rows)} |")
+    out += ["", "fig6:", "| z | E_M / E (seed 1, 2) | E_aff / E | σ_peak / E (1, 2) | "
+            "ε_peak (1, 2) |", "|---|---|---|---|---|"]
+    for z in (None, 5.0, 4.0, 3.0):
+        rows = [r for r in (summary_row(case_dir(2500, 0.84, s, z)) for s in SEEDS) if r]
+        if rows:
+            out.append(f"| {rows[0]['z']:.2f} | {_pair(rows, 'E_M', '.3f')} | "
+                       f"{_pair(rows, 'E_aff', '.3f')} | {_pair(rows, 'peak_stress', '.2e')} | "
+                       f"{_pair(rows, 'peak_strain', '.2e')} |")
+    out += ["", "numerics:", "| φ | setting | E_M / E | σ_peak / E | ε_peak | steps | wall s |",
+            "|---|---|---|---|---|---|---|"]
+    for case in [(1000, phi, 1, None, ()) for phi in (0.84, 0.72)] + cases("numerics"):
+        r = summary_row(case_dir(*case))
+        if r:
+            setting = ", ".join(case[4]) or "the study's"
+            out.append(f"| {case[1]:.2f} | {setting} | {r['E_M']:.3f} | {r['peak_stress']:.3e} "
+                       f"| {r['peak_strain']:.3e} | {r['steps']} | {r['wall_time_s']:.0f} |")
+    return "\n".join(out)
+
+
 def _share(value) -> str:
     return "–" if value is None else f"{100 * value:.1f}%"
 
@@ -219,6 +273,8 @@ def main() -> None:
     args = parser.parse_args()
     if args.study == "table":
         print(table())
+        print()
+        print(doc_tables())
         figures(ROOT / "docs")
         return
     todo = cases(args.study)
