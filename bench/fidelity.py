@@ -180,7 +180,7 @@ def figures(out: Path) -> None:
     rows = sorted((r for r in map(summary_row, folders) if r), key=lambda r: r["phi"])
     fig, ax = plt.subplots(figsize=(5.5, 4))
     for seed, marker in zip(SEEDS, "os"):
-        mine = [r for r in rows if r["case"].endswith(f"_s{seed}")]
+        mine = [r for r in rows if f"_s{seed}_" in r["case"] + "_"]
         ax.plot([r["phi"] for r in mine], [r["E_M"] for r in mine], marker, ls="-",
                 label=f"E_M, seed {seed}")
         ax.plot([r["phi"] for r in mine], [r["E_aff"] for r in mine], marker, ls=":",
