@@ -79,8 +79,8 @@ def _mix(engine: Engine, config: Config, rng: np.random.Generator) -> float:
     """One mixing cycle: random velocities, elastic frictionless shocks, then all at rest.
 
     Starts from a relaxed packing at rest (spins too) and holds the kinetic energy at the
-    energy given (module docstring); returns the largest share of it that one step lost or,
-    when negative, gained before it was restored.
+    energy given (module docstring); returns the largest share of it that one step lost
+    before it was restored (0 if no step lost any).
     """
     c = config.compaction
     nb = engine.n_bodies
