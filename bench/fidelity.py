@@ -268,7 +268,8 @@ def _share(value) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("study", choices=["all", "size", "rest", "fig5", "fig6", "numerics", "table"])
+    parser.add_argument("study",
+                        choices=["all", "size", "rest", "fig5", "fig6", "numerics", "table"])
     parser.add_argument("--lanes", type=int, default=2, help="runs at once (one thread each)")
     args = parser.parse_args()
     if args.study == "table":

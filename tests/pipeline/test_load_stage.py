@@ -197,10 +197,11 @@ def test_demo_sample_fractures_quasi_statically_along_a_band(tmp_path):
     """configs/demo.yaml end to end: elastic start, peak, 40 % drop, walls within 5 % before
     the peak outside the bursts of breakage (a burst of tens of breaking interactions sends a
     stress wave that the walls see at different times: on the demo 3 of ~440 records, all in
-    bursts, reached 7–14 %) and on 99 % of the records, breakage localised: the broken interactions of the last snapshot fill a band of
-    width 0.2 × the sample width 1.5 times as much as the whole network does (a uniform draw of
-    the same number of broken interactions would exceed the network's share by only a few
-    standard deviations, sqrt(p (1 - p) / n) ≈ 0.02 for n ≈ 500)."""
+    bursts, reached 7–14 %) and on 99 % of the records, breakage localised: the broken
+    interactions of the last snapshot fill a band of width 0.2 × the sample width 1.5 times as
+    much as the whole network does (a uniform draw of the same number of broken interactions
+    would exceed the network's share by only a few standard deviations, sqrt(p (1 - p) / n)
+    ≈ 0.02 for n ≈ 500)."""
     from pathlib import Path
     demo = Path(__file__).resolve().parents[2] / "configs" / "demo.yaml"
     result = invoke("run", demo, "--out", tmp_path / "demo")

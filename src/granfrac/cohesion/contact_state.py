@@ -30,15 +30,15 @@ RATTLER_CONTACTS = 2
 
 
 def contact_state(bodies: Bodies, walls: Walls, pairs: np.ndarray) -> dict[str, float]:
-    """The four measures of the module docstring, named as in bonds.h5's attrs, for ``bodies`` between ``walls`` with bonded
-    ``pairs`` ((P, 2) grain indices); every share is in [0, 1]."""
+    """The four measures of the module docstring, named as in bonds.h5's attrs, for ``bodies``
+    between ``walls`` with bonded ``pairs`` ((P, 2) grain indices); every share is in [0, 1]."""
     engine = Engine(bodies, walls, StepParameters(alert=NEAR_GAP, margin=NEAR_GAP))
     nc = engine.detect()
     nb = bodies.n
     rows_i, rows_j, gap = engine.c_i[:nc], engine.c_j[:nc], engine.c_gap[:nc]
     touch = gap <= TOUCH_GAP
 
-    pair_gap = _pair_gaps(rows_i, rows_j, gap, pairs, nb)
+    pair_gap = _pair_gaps(rows_i, rows_j, gap, pairs, nb + walls.n)
     n_pairs = max(len(pairs), 1)
     points = np.bincount(rows_j[touch], minlength=nb)
     grain_i = touch & (rows_i < nb)
@@ -51,19 +51,19 @@ def contact_state(bodies: Bodies, walls: Walls, pairs: np.ndarray) -> dict[str, 
                 rattler_share=float(np.count_nonzero(neighbours < RATTLER_CONTACTS) / max(nb, 1)))
 
 
-def _pair_gaps(rows_i, rows_j, gap, pairs, n_bodies) -> np.ndarray:
-    """Smallest contact gap of each bonded pair (+inf for pairs beyond NEAR_GAP)."""
+def _pair_gaps(rows_i, rows_j, gap, pairs, n_rows) -> np.ndarray:
+    """Smallest contact gap of each bonded pair (+inf for pairs beyond NEAR_GAP); ``n_rows``
+    counts the grains and the walls, the rows a contact may join."""
     pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
     out = np.full(len(pairs), np.inf)
     if len(gap) == 0:
         return out
-    rows = n_bodies + 8  # room for the walls' rows in the pair key
-    key = np.minimum(rows_i, rows_j) * rows + np.maximum(rows_i, rows_j)
+    key = np.minimum(rows_i, rows_j) * n_rows + np.maximum(rows_i, rows_j)
     order = np.argsort(key, kind="stable")
     key, gap = key[order], gap[order]
     unique, first = np.unique(key, return_index=True)
     smallest = np.minimum.reduceat(gap, first)
-    wanted = np.minimum(pairs[:, 0], pairs[:, 1]) * rows + np.maximum(pairs[:, 0], pairs[:, 1])
+    wanted = np.minimum(pairs[:, 0], pairs[:, 1]) * n_rows + np.maximum(pairs[:, 0], pairs[:, 1])
     at = np.searchsorted(unique, wanted)
     found = (at < len(unique)) & (unique[np.minimum(at, len(unique) - 1)] == wanted)
     out[found] = smallest[at[found]]

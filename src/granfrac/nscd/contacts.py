@@ -11,8 +11,9 @@ start of the step and g* = g + h (1 - θ) u_n(v) the predicted gap:
   overlaps of up to h (1 - θ) |u_n|);
 - Newton restitution (e > 0): the shock acts once free flight would close the gap within the
   step (g + h u_n⁻ <= 0), with u_n⁺ >= -e min(u_n⁻, 0) and no overlap relaxation (a push-out
-  velocity that elastic shocks then keep would feed kinetic energy in). For θ = ½ and e = 1 the end-of-step gap then equals the starting one, so an
-  elastic shock neither gains nor loses energy and ends apart. A contact that free flight keeps
+  velocity that elastic shocks then keep would feed kinetic energy in). For θ = ½ and e = 1
+  the end-of-step gap then equals the starting one, so an elastic shock neither gains nor
+  loses energy and ends apart. A contact that free flight keeps
   open may still be pushed shut by its neighbours' shocks within the step: it gets the
   inelastic no-overlap bound u_n⁺ >= -max(g*, 0) / (h θ), which free flight satisfies (an
   overlapping pair that separates is only kept from closing further). (Testing

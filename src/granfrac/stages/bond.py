@@ -63,7 +63,7 @@ def run(run_dir: Path, progress: Progress, out: Path | None = None,
     path = run_dir / "bonds.h5"
     write_bonds(path, bonds, walls, config.to_yaml(), pack.seed, pack_path,
                 {**attrs, "overrides": list(overrides)})
-    progress("bond", 1, 1, pairs=len(pairs), affine_E=attrs["affine_modulus"], touching=state["contact_touching_share"],
-             near=state["contact_near_share"], contacts=state["contact_points_per_grain"],
-             rattlers=state["rattler_share"])
+    progress("bond", 1, 1, pairs=len(pairs), affine_E=attrs["affine_modulus"],
+             touching=state["contact_touching_share"], near=state["contact_near_share"],
+             contacts=state["contact_points_per_grain"], rattlers=state["rattler_share"])
     return path

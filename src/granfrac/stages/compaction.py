@@ -8,10 +8,11 @@ step. With ``compaction.rotation: locked`` the grains translate but do not turn,
 polygons keep the one orientation they were given; they then jam near φ ≈ 0.75 (a regular
 pentagon has no parallel faces, so translated copies never lie face to face), so the default
 lets them turn, which the paper's φ = 0.84 needs (docs/model.md). Every ``mix_every`` steps,
-or sooner once φ has risen by ``mix_dphi`` since the last cycle, the walls stop, the grains get random velocities (normal, of standard deviation
-``mix_velocity``) and ``mix_steps`` steps are taken with frictionless elastic shocks (e = 1,
-μ = 0), after which every velocity is set to zero (the paper's §3.1). At the target the walls
-stop, a last mixing cycle runs, and a short relaxation removes what overlap the shocks left.
+or sooner once φ has risen by ``mix_dphi`` since the last cycle, the walls stop, the grains
+get random velocities (normal, of standard deviation ``mix_velocity``) and ``mix_steps``
+steps are taken with frictionless elastic shocks (e = 1, μ = 0), after which every velocity
+is set to zero (the paper's §3.1). At the target the walls stop, a last mixing cycle runs,
+and a short relaxation removes what overlap the shocks left.
 
 A cadence in φ is the same for every sample size: in steps alone, the walls of a 150-grain
 box travelled 45% of its width between two cycles (7% at 5000 grains) and jammed its wall
