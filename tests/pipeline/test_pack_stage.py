@@ -235,3 +235,30 @@ def test_targets_from_loose_to_dense_at_300_grains(tmp_path, target):
     attrs = read_pack(tmp_path / "r" / "pack.h5").attrs
     assert attrs["solid_fraction"] == pytest.approx(target, abs=0.005)
     assert attrs["aspect_ratio"] == pytest.approx(1.2, abs=0.01)
+
+
+def test_mixing_holds_the_kinetic_energy_it_gave(packed_run):
+    """A mixing cycle on the tiny packing: before every shock step the grains carry exactly the
+    kinetic energy drawn at the start (the velocities are rescaled after each step), and all
+    are at rest after it."""
+    from granfrac.nscd.engine import Engine, step_parameters
+    from granfrac.rng import stage_rng
+    from granfrac.stages import compaction
+
+    stored = read_pack(packed_run / "pack.h5")
+    config = load_config(write_config(packed_run.parent / "mix.yaml"))
+    engine = Engine(stored.bodies, stored.walls, step_parameters(config))
+    energies = []
+    step = engine.step
+
+    def recording_step():
+        if engine.params.restitution > 0.0:
+            energies.append(engine.kinetic_energy())
+        return step()
+
+    engine.step = recording_step
+    compaction._mix(engine, config, stage_rng(0, "test", "mixing"))
+    assert len(energies) == config.compaction.mix_steps
+    assert energies[0] > 0.0
+    assert np.allclose(energies, energies[0], rtol=1e-12, atol=0.0)
+    assert not engine.v[:engine.n_bodies].any()
