@@ -7,6 +7,7 @@ to the run folder but bonds.h5 if it was missing. Without a run folder, the demo
 packed once into bench/out/demo.
 
     .venv/bin/python bench/load.py [RUN_DIR] [--steps 300] [--warmup 20] [--from-checkpoint]
+                                   [--set KEY=VALUE ...]
     .venv/bin/python bench/load.py runs/paper        # after granfrac pack configs/paper.yaml
 
 ``--from-checkpoint`` starts from the last checkpoint of RUN_DIR/load.h5 instead of the start
@@ -46,9 +47,11 @@ def main() -> None:
     parser.add_argument("--warmup", type=int, default=20, help="untimed steps first")
     parser.add_argument("--from-checkpoint", action="store_true",
                         help="start from the last checkpoint of RUN_DIR/load.h5")
+    parser.add_argument("--set", dest="overrides", action="append", default=[],
+                        metavar="KEY=VALUE", help="a load-stage key, as `granfrac load --set`")
     args = parser.parse_args()
     run_dir = args.run_dir or demo_run()
-    scene = load_scene(run_dir, null_progress)
+    scene = load_scene(run_dir, null_progress, args.overrides)
     engine = scene.engine
     if args.from_checkpoint:
         resume_state(run_dir / "load.h5", engine, Test(width=0.0, height=0.0, top0=0.0),
@@ -61,12 +64,14 @@ def main() -> None:
     sweeps = updates = 0
     with (timed_kernels(engine_module, KERNELS) as timers,
           timed_kernels(engine_module.bond_kernels, BOND_KERNELS) as bond_timers):
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.process_time()
+        passes = engine.n_full_passes
         for _ in range(args.steps):
             stats = engine.step()
             sweeps += stats.iterations
             updates += stats.iterations * (stats.n_contacts + engine.bonds.n)
         total = time.perf_counter() - start
+        cpu = time.process_time() - cpu_start
     timers |= bond_timers
     timers["broad-phase rebuild"] = rebuild
     ms = 1e3 / args.steps
@@ -74,7 +79,8 @@ def main() -> None:
           f"interactions, {engine.broad.n_pairs} candidate pairs")
     print(f"{ms * total:.2f} ms/step, {sweeps / args.steps:.1f} sweeps/step, "
           f"{1e9 * timers['solve_interactions'].total / max(updates, 1):.1f} ns/interaction "
-          f"update, {engine.broad.n_rebuilds} broad-phase rebuilds")
+          f"update, {engine.broad.n_rebuilds} broad-phase rebuilds, "
+          f"{engine.n_full_passes - passes} full narrow phases; CPU {ms * cpu:.2f} ms/step")
     for name, timer in sorted(timers.items(), key=lambda item: -item[1].total):
         print(f"  {name:<22} {ms * timer.total:8.3f} ms  {100 * timer.total / total:5.1f} %")
     rest = total - sum(t.total for t in timers.values())

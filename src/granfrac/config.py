@@ -75,6 +75,16 @@ class Contact(_Section):
     mu_pw: float = Field(0.5, ge=0)
     alert: float = Field(0.05, gt=0)
     margin: float = Field(0.25, gt=0)
+    refresh_distance: float = Field(1e-4, ge=0)
+
+    @model_validator(mode="after")
+    def _refresh_within_alert(self) -> "Contact":
+        # A pair the last narrow phase left out is then still at least alert / 2 apart.
+        if self.refresh_distance > 0.25 * self.alert:
+            raise ValueError(f"refresh_distance = {self.refresh_distance:g} must be at most "
+                             f"alert / 4 = {0.25 * self.alert:g} (0 runs the narrow phase "
+                             "every step)")
+        return self
 
 
 class Cohesion(_Section):

@@ -15,6 +15,7 @@ import numpy as np
 from granfrac.cohesion import kernels as bond_kernels
 from granfrac.contact.broad import BroadPhase
 from granfrac.contact.detect import detect_contacts, remap_slots, remember_impulses
+from granfrac.contact.persist import advance_contacts, largest_motion
 from granfrac.nscd.blocks import N_GROUPS, group_interactions, split_bodies
 from granfrac.nscd.contacts import assemble_contacts
 from granfrac.nscd.energy import contact_work
@@ -48,6 +49,7 @@ class StepParameters:
     gravity: tuple[float, float] = (0.0, 0.0)
     implicit_bonds: bool = True
     track_energy: bool = False
+    refresh_distance: float = 0.0
 
 
 def step_parameters(config, **changes) -> StepParameters:
@@ -56,7 +58,7 @@ def step_parameters(config, **changes) -> StepParameters:
     base = dict(dt=config.time.dt, theta=config.solver.theta, tol=config.solver.tol,
                 max_iter=config.solver.max_iter, alert=config.contact.alert,
                 margin=config.contact.margin, mu_pp=config.contact.mu_pp,
-                mu_pw=config.contact.mu_pw)
+                mu_pw=config.contact.mu_pw, refresh_distance=config.contact.refresh_distance)
     base.update(changes)
     return StepParameters(**base)
 
@@ -104,6 +106,11 @@ class Engine:
         self.wall_velocity = np.array(walls.velocity, dtype=np.float64)
         self.wall_active = np.array(walls.active, dtype=np.bool_)
         self.v_start = np.zeros_like(self.v)
+        self.v_mean = np.zeros_like(self.v)
+        # Coordinates at the last full narrow phase (contact.persist).
+        self.q_narrow = np.zeros_like(self.q)
+        self.full_pass_due = True
+        self.n_full_passes = 0
         self.rot = np.zeros((n_rows, 2))
         self.broad = BroadPhase(nb, n_rows, params.alert, params.margin)
         # Blocks of the two-thread sweep, fixed for the life of the engine (nscd.blocks).
@@ -196,15 +203,33 @@ class Engine:
             self.c_r, self._pair_count)
         return self.n_contacts
 
+    def request_full_pass(self) -> None:
+        """Make the next step run the full narrow phase, with the latest impulses in the pairs'
+        warm-start slots (a checkpoint stores them)."""
+        if not self.full_pass_due:
+            remember_impulses(self.broad.n_pairs, self.n_contacts, self.c_feature, self.c_slot,
+                              self.c_r, self.slot_feature, self.slot_r)
+        self.full_pass_due = True
+
+    def _step_contacts(self) -> int:
+        """The contacts of this step: the full narrow phase when it is due (contact.persist),
+        else those of the last step, moved with their bodies at its end."""
+        if self.full_pass_due or self.broad.stale(self.q, self.wall_normal):
+            nc = self.detect()
+            group_interactions(nc, self.c_i, self.c_j, self.block, self.c_order, self.c_start)
+            self.q_narrow[:] = self.q
+            self.full_pass_due = self.params.refresh_distance <= 0.0
+            self.n_full_passes += 1
+        return self.n_contacts
+
     def step(self) -> StepStats:
         p = self.params
         h, theta = p.dt, p.theta
         nb = self.n_bodies
         self.v[nb:, :2] = self.wall_velocity
         self.v[nb:, 2] = 0.0
-        # Detect: contact points of the candidate pairs.
-        nc = self.detect()
-        group_interactions(nc, self.c_i, self.c_j, self.block, self.c_order, self.c_start)
+        # Detect: contact points of the candidate pairs, or the kept ones moved.
+        nc = self._step_contacts()
         # Assemble: local frames, Delassus blocks, Signorini bounds, bond constants.
         np.copyto(self.v_start, self.v)
         assemble_contacts(nc, self.c_i, self.c_j, self.c_normal, self.c_point, self.c_gap,
@@ -232,7 +257,7 @@ class Engine:
             self.b_a, self.b_r, self.b_order, self.b_start, p.tol, p.max_iter, p.implicit_bonds,
             self.group_sums)
         # Integrate: θ-method positions (walls move with their prescribed velocity).
-        update_positions(self.q, self.v_start, self.v, h, theta)
+        update_positions(self.q, self.v_start, self.v, h, theta, self.v_mean)
         update_rotations(self.q, self.rot)
         # Bonds: new displacements at the end of the step, then the breakage test.
         n_broken_now = 0
@@ -256,8 +281,15 @@ class Engine:
             self.energy["dissipated_friction"] += friction
             self.energy["dissipated_shocks"] += shocks
             self.energy["work_walls"] += walls
-        remember_impulses(self.broad.n_pairs, nc, self.c_feature, self.c_slot, self.c_r,
-                          self.slot_feature, self.slot_r)
+        # Persist: move the contacts with their bodies unless a full pass is due next.
+        if not self.full_pass_due:
+            advance_contacts(nc, self.c_i, self.c_j, self.c_ri, self.c_rj, self.c_normal,
+                             self.c_point, self.c_gap, self.v_mean, nb, h)
+            if largest_motion(self.q, self.q_narrow, self.radius_bound, nb) > p.refresh_distance:
+                self.request_full_pass()
+        else:
+            remember_impulses(self.broad.n_pairs, nc, self.c_feature, self.c_slot, self.c_r,
+                              self.slot_feature, self.slot_r)
         self.step_count += 1
         self.time += h
         min_gap = float(self.c_gap[:nc].min()) if nc else np.inf
@@ -278,6 +310,7 @@ class Engine:
         broad.valid = True
         self.slot_feature[: 2 * n] = slot_feature
         self.slot_r[: 2 * n] = slot_r
+        self.full_pass_due = True
 
     def _rebuild_pairs(self) -> None:
         broad = self.broad

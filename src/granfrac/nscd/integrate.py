@@ -21,11 +21,12 @@ def free_velocities(v, n_bodies, gx, gy, h):
 
 
 @njit(cache=True)
-def update_positions(q, v_start, v_end, h, theta):
-    """q⁺ = q + h (θ v⁺ + (1 - θ) v) for every row."""
+def update_positions(q, v_start, v_end, h, theta, v_mean):
+    """q⁺ = q + h v̄ for every row, v̄ = θ v⁺ + (1 - θ) v, which v_mean (n_rows, 3) receives."""
     for b in range(q.shape[0]):
         for k in range(3):
-            q[b, k] += h * (theta * v_end[b, k] + (1.0 - theta) * v_start[b, k])
+            v_mean[b, k] = theta * v_end[b, k] + (1.0 - theta) * v_start[b, k]
+            q[b, k] += h * v_mean[b, k]
 
 
 @njit(cache=True, parallel=True)

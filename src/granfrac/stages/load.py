@@ -151,7 +151,10 @@ def all_snapshots(test: Test) -> list[Snapshot]:
 
 
 def _checkpoint(engine: Engine, test: Test) -> dict[str, np.ndarray]:
-    """Everything the next step depends on: state, warm start, broad phase, bookkeeping."""
+    """Everything the next step depends on: state, warm start, broad phase, bookkeeping.
+
+    The next step runs the full narrow phase, as a run resumed from here does."""
+    engine.request_full_pass()
     b = engine.bonds
     broad = engine.broad
     n = broad.n_pairs

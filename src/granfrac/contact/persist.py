@@ -1,0 +1,69 @@
+"""Persistent contacts: the narrow phase's manifolds carried over the steps of slow motion.
+
+Under quasi-static loading a grain moves by about 1e-7 d a step, so the narrow phase finds the
+same features touching step after step. Between two full passes the engine keeps the contact
+points and moves them with the bodies instead (the manifold's features are kept):
+
+- the gap by the relative normal velocity of the two material points at the step's θ-mean
+  velocity v̄ = θ v⁺ + (1 − θ) v⁻, g ← g + h ū_n: the very kinematics that the Signorini
+  condition of the step constrains (DESIGN Appendix A), so a closed contact stays closed;
+- the contact point with the mean of the two material points' displacements;
+- the normal of a grain pair turned by the mean of the two grains' rotations over the step (a
+  wall's normal does not turn).
+
+This is exact for a vertex on a face or a wall, and has second-order errors otherwise (a
+clipped point sliding along an inclined edge: the slide times the angle between the edges). A
+full pass comes back as soon as any grain has moved, or any vertex has turned, by more than
+``refresh_distance`` since the last one (``largest_motion``), when the broad phase is rebuilt,
+and whenever a stage asks for one; far below ``alert``, so that no pair the last pass left out
+can have come into touch.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit, prange
+
+from granfrac.nscd.local import relative_velocity
+
+
+@njit(cache=True, parallel=True)
+def advance_contacts(n_contacts, c_i, c_j, c_ri, c_rj, c_normal, c_point, c_gap, v_mean,
+                     n_bodies, h):
+    """Move every contact with its bodies over a step of length h.
+
+    v_mean (n_rows, 3): θ-mean velocities of the step; c_ri, c_rj (C, 2): the lever arms of the
+    step's start. Updates c_gap (C,), c_point (C, 2) and c_normal (C, 2) in place.
+    """
+    for c in prange(n_contacts):
+        i = c_i[c]
+        j = c_j[c]
+        rix, riy = c_ri[c, 0], c_ri[c, 1]
+        rjx, rjy = c_rj[c, 0], c_rj[c, 1]
+        nx, ny = c_normal[c, 0], c_normal[c, 1]
+        un, _ = relative_velocity(v_mean, i, j, rix, riy, rjx, rjy, nx, ny)
+        c_gap[c] += h * un
+        # Material point velocity v + ω perp(r) on each body, averaged.
+        px = v_mean[i, 0] - v_mean[i, 2] * riy + v_mean[j, 0] - v_mean[j, 2] * rjy
+        py = v_mean[i, 1] + v_mean[i, 2] * rix + v_mean[j, 1] + v_mean[j, 2] * rjx
+        c_point[c, 0] += 0.5 * h * px
+        c_point[c, 1] += 0.5 * h * py
+        if i < n_bodies:
+            turn = 0.5 * h * (v_mean[i, 2] + v_mean[j, 2])
+            cos_t = math.cos(turn)
+            sin_t = math.sin(turn)
+            c_normal[c, 0] = cos_t * nx - sin_t * ny
+            c_normal[c, 1] = sin_t * nx + cos_t * ny
+
+
+@njit(cache=True)
+def largest_motion(q, q_ref, radius_bound, n_bodies):
+    """Largest distance a point of a grain can have moved since q_ref: |Δx| + |Δθ| r_bound."""
+    largest = 0.0
+    for b in range(n_bodies):
+        dx = q[b, 0] - q_ref[b, 0]
+        dy = q[b, 1] - q_ref[b, 1]
+        largest = max(largest, math.sqrt(dx * dx + dy * dy)
+                      + abs(q[b, 2] - q_ref[b, 2]) * radius_bound[b])
+    return largest
