@@ -115,7 +115,6 @@ class BondSet:
     dn_max: np.ndarray  # (B,)
     dt_max: np.ndarray  # (B,)
     delta: np.ndarray = field(default=None)  # (B, 2)
-    tangent: np.ndarray = field(default=None)  # (B, 2) current tangent t of the frame
     broken: np.ndarray = field(default=None)  # (B,) bool
 
     def __post_init__(self) -> None:
@@ -124,8 +123,6 @@ class BondSet:
             self.delta = np.zeros((n, 2))
         if self.broken is None:
             self.broken = np.zeros(n, dtype=bool)
-        if self.tangent is None:
-            self.tangent = np.zeros((n, 2))
 
     @property
     def n(self) -> int:

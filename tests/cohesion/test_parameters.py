@@ -54,10 +54,9 @@ def test_two_interactions_per_pair_with_the_closed_form_values(one_pair):
     # Both thresholds are l0 σr / E = 0.0125 (Eqs. (8)–(10)).
     np.testing.assert_allclose(bonds.dn_max, 5.0 * SIGMA_R / E, rtol=1e-14)
     np.testing.assert_allclose(bonds.dt_max, 5.0 * SIGMA_R / E, rtol=1e-14)
-    # Set up undeformed, intact, in the frame n = e, t = p.
+    # Set up undeformed and intact.
     np.testing.assert_array_equal(bonds.delta, np.zeros((2, 2)))
     np.testing.assert_array_equal(bonds.broken, [False, False])
-    np.testing.assert_allclose(bonds.tangent, [[-0.8, 0.6], [-0.8, 0.6]], atol=1e-15)
 
 
 def test_points_in_body_frames_map_back_to_centre_plus_minus_R_p(one_pair):
@@ -71,7 +70,6 @@ def test_points_in_body_frames_map_back_to_centre_plus_minus_R_p(one_pair):
     # Facing points are l0 apart along n = e, so l0 is the centre distance.
     n = (world_j - world_i) / bonds.l0[:, None]
     np.testing.assert_allclose(n, [[0.6, 0.8], [0.6, 0.8]], atol=1e-14)
-    np.testing.assert_allclose(bonds.tangent, np.stack([-n[:, 1], n[:, 0]], axis=1), atol=1e-14)
     # The rotation is not the identity: body-frame points differ from world offsets.
     assert np.abs(bonds.point_i - (world_i - center[0])).max() > 0.1
 

@@ -3,6 +3,8 @@
 import numpy as np
 
 from granfrac.nscd.blocks import N_GROUPS, group_interactions, split_bodies
+from granfrac.nscd.engine import no_bonds
+from granfrac.nscd.interactions import bond_arrays, contact_arrays
 from granfrac.nscd.solver import solve_interactions
 
 
@@ -15,11 +17,10 @@ def solve_contacts(p: dict, tol: float, max_iter: int):
     block = split_bodies(p["centres"][:, 0], n_rows - 1, n_rows)
     c_order, c_start = np.zeros(nc, dtype=np.int64), np.zeros(N_GROUPS + 1, dtype=np.int64)
     group_interactions(nc, p["c_i"], p["c_j"], block, c_order, c_start)
-    v, r = p["v"].copy(), np.zeros((nc, 2))
-    e2, e4, ei = np.zeros((0, 2)), np.zeros((0, 4)), np.zeros(0, dtype=np.int64)
-    sweeps, _ = solve_interactions(
-        v, p["inv_m"], nc, p["c_i"], p["c_j"], p["normal"], p["c_ri"], p["c_rj"], p["c_w"],
-        p["mu"], p["unmin"], r, c_order, c_start, 0, ei, ei, e2, e2, e2,
-        np.zeros(0, dtype=np.bool_), e4, e2, e2, e2, ei, np.zeros(N_GROUPS + 1, np.int64), tol,
-        max_iter, True, np.zeros((N_GROUPS, 2)))
-    return v, r, sweeps
+    contacts = contact_arrays(nc)._replace(
+        i=p["c_i"], j=p["c_j"], normal=p["normal"], ri=p["c_ri"], rj=p["c_rj"], w=p["c_w"],
+        mu=p["mu"], unmin=p["unmin"], order=c_order, start=c_start)
+    v = p["v"].copy()
+    sweeps, _ = solve_interactions(v, p["inv_m"], contacts, nc, bond_arrays(no_bonds()), tol,
+                                   max_iter, True, np.zeros((N_GROUPS, 2)))
+    return v, contacts.r, sweeps

@@ -53,8 +53,8 @@ def test_normal_force_and_tensile_breakage():
         for k in range(2):
             if not b.broken[k] or broke_at is None:
                 expected = -H * kn * delta_start[k] - H * (H * THETA * kn + cn) * V
-                assert e.b_r[k, 0] == pytest.approx(expected, rel=1e-10, abs=1e-16)
-                assert e.b_r[k, 1] == pytest.approx(0.0, abs=1e-15)
+                assert e.bond_arrays.r[k, 0] == pytest.approx(expected, rel=1e-10, abs=1e-16)
+                assert e.bond_arrays.r[k, 1] == pytest.approx(0.0, abs=1e-15)
         if b.broken.any():
             broke_at = n
             break
@@ -79,7 +79,7 @@ def test_shear_force_and_shear_breakage():
             break
         # Tangential law; the frame turns by Δt / l0 (5e-3 at most), hence the tolerance.
         expected = -H * kt * dt_start - H * (H * THETA * kt + ct) * V
-        np.testing.assert_allclose(e.b_r[:, 1], expected, rtol=1e-4)
+        np.testing.assert_allclose(e.bond_arrays.r[:, 1], expected, rtol=1e-4)
     assert b.broken.all()
     assert abs(b.delta[0, 1]) > dt_max
     assert abs(b.delta[0, 1]) - H * V * 1.01 <= dt_max
@@ -96,9 +96,10 @@ def test_resisting_torque_of_a_small_relative_rotation():
     e.step()  # measures Δ at the turned position
     e.step()  # r = -h K Δ with u = 0
     b = e.bonds
-    fx = (e.b_r[:, 0] * e.b_normal[:, 0] - e.b_r[:, 1] * e.b_normal[:, 1]) / H
-    fy = (e.b_r[:, 0] * e.b_normal[:, 1] + e.b_r[:, 1] * e.b_normal[:, 0]) / H
-    torque_j = np.sum(e.b_rj[:, 0] * fy - e.b_rj[:, 1] * fx)
+    b = e.bond_arrays
+    fx = (b.r[:, 0] * b.normal[:, 0] - b.r[:, 1] * b.normal[:, 1]) / H
+    fy = (b.r[:, 0] * b.normal[:, 1] + b.r[:, 1] * b.normal[:, 0]) / H
+    torque_j = np.sum(b.rj[:, 0] * fy - b.rj[:, 1] * fx)
     R = np.linalg.norm(b.point_j[0])
     assert R == pytest.approx(e.radius_eq.min())
     assert torque_j == pytest.approx(-2 * b.kn[0] * R**2 * theta, rel=1e-2)
@@ -114,8 +115,8 @@ def test_one_broken_interaction_leaves_the_other_working():
     b.broken[0] = True
     e.step()
     e.step()
-    assert e.b_r[0, 0] == 0.0
-    assert e.b_r[1, 0] < 0.0  # the other one still pulls j back
+    assert e.bond_arrays.r[0, 0] == 0.0
+    assert e.bond_arrays.r[1, 0] < 0.0  # the other one still pulls j back
     while not b.broken[1]:
         e.step()
     assert b.delta[1, 0] > b.dn_max[1]
@@ -135,7 +136,7 @@ def test_fully_broken_pair_only_touches_through_contact():
         stats = e.step()
     assert stats.n_contacts >= 1
     assert stats.min_gap > -2e-3
-    assert np.all(e.b_r == 0.0)
+    assert np.all(e.bond_arrays.r == 0.0)
 
 
 def test_stiff_bonds_stay_bounded_with_the_implicit_scheme():

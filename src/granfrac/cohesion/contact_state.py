@@ -35,7 +35,8 @@ def contact_state(bodies: Bodies, walls: Walls, pairs: np.ndarray) -> dict[str, 
     engine = Engine(bodies, walls, StepParameters(alert=NEAR_GAP, margin=NEAR_GAP))
     nc = engine.detect()
     nb = bodies.n
-    rows_i, rows_j, gap = engine.c_i[:nc], engine.c_j[:nc], engine.c_gap[:nc]
+    contacts = engine.contacts
+    rows_i, rows_j, gap = contacts.i[:nc], contacts.j[:nc], contacts.gap[:nc]
     touch = gap <= TOUCH_GAP
 
     pair_gap = _pair_gaps(rows_i, rows_j, gap, pairs, nb + walls.n)

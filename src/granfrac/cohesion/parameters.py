@@ -58,7 +58,7 @@ def build_bonds(
     - cn = ζ · 2 sqrt(kn m*), ct = ζ · 2 sqrt(kt m*), m* = m_i m_j / (m_i + m_j), ζ the ratio to
       critical damping;
     - dn_max = l0 σr / E (Eq. (8)), dt_max = 2 (1 + ν) l0 σt / E (Eq. (9)), equal by Eq. (10);
-    - delta = 0, not broken, tangent t = p.
+    - delta = 0, not broken.
     """
     pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
     center, angle, mass, radius_eq = (
@@ -100,7 +100,6 @@ def build_bonds(
         ct=_per_side(ct),
         dn_max=_per_side(dn_max),
         dt_max=_per_side(dt_max),
-        tangent=_per_side(perp),
     )
 
 

@@ -58,11 +58,13 @@ def detect_contacts(pair_i, pair_j, n_pairs, n_bodies, kind, q, radius_bound, ve
                     world_vertices, wall_normal, alert, mu_pp, mu_pw, slot_feature, slot_r,
                     c_i, c_j, c_normal, c_point, c_gap, c_mu, c_feature, c_slot, c_r,
                     pair_count):
-    """Fill the compact contact arrays from the candidate pairs; return the number of contacts.
+    """Fill the contact arrays from the candidate pairs; return the number of contacts.
 
     slot_feature (2P,) int64 and slot_r (2P, 2) hold last step's feature ids and impulses per
-    slot (-1: empty). Outputs (capacity >= 2 n_pairs): c_i, c_j rows; c_normal (C, 2) from i to
-    j; c_point (C, 2) world contact point; c_gap (C,) signed gap; c_mu friction coefficient;
+    slot (-1: empty). Outputs, fields of a ContactArrays record (nscd.interactions, capacity
+    >= 2 n_pairs; a parallel kernel takes arrays, not the record: Numba 0.68 loses some stores
+    of a parallel loop into a record's arrays): c_i, c_j rows; c_normal (C, 2) from i to j;
+    c_point (C, 2) world contact point; c_gap (C,) signed gap; c_mu friction coefficient;
     c_feature, c_slot (C,) int64; c_r (C, 2) warm-start impulse (r_n, r_t). pair_count (P,)
     int64 is scratch.
 
@@ -108,15 +110,15 @@ def detect_contacts(pair_i, pair_j, n_pairs, n_bodies, kind, q, radius_bound, ve
 
 
 @njit(cache=True)
-def remember_impulses(n_pairs, n_contacts, c_feature, c_slot, c_r, slot_feature, slot_r):
+def remember_impulses(n_pairs, n_contacts, contacts, slot_feature, slot_r):
     """Store this step's feature ids and impulses in the pairs' slots for the next step."""
     for s in range(2 * n_pairs):
         slot_feature[s] = -1
     for c in range(n_contacts):
-        s = c_slot[c]
-        slot_feature[s] = c_feature[c]
-        slot_r[s, 0] = c_r[c, 0]
-        slot_r[s, 1] = c_r[c, 1]
+        s = contacts.slot[c]
+        slot_feature[s] = contacts.feature[c]
+        slot_r[s, 0] = contacts.r[c, 0]
+        slot_r[s, 1] = contacts.r[c, 1]
 
 
 @njit(cache=True)

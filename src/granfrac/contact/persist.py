@@ -31,10 +31,11 @@ from granfrac.nscd.local import relative_velocity
 @njit(cache=True, parallel=True)
 def advance_contacts(n_contacts, c_i, c_j, c_ri, c_rj, c_normal, c_point, c_gap, v_mean,
                      n_bodies, h):
-    """Move every contact with its bodies over a step of length h.
+    """Move every contact with its bodies over a step of length h: c_gap, c_point and c_normal
+    (fields of ContactArrays, nscd.interactions) are updated in place.
 
-    v_mean (n_rows, 3): θ-mean velocities of the step; c_ri, c_rj (C, 2): the lever arms of the
-    step's start. Updates c_gap (C,), c_point (C, 2) and c_normal (C, 2) in place.
+    v_mean (n_rows, 3): θ-mean velocities of the step; c_ri, c_rj: the lever arms of the step's
+    start.
     """
     for c in prange(n_contacts):
         i = c_i[c]

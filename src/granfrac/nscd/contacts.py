@@ -39,8 +39,10 @@ def assemble_contacts(n_contacts, c_i, c_j, c_normal, c_point, c_gap, q, v, inv_
                       restitution, relaxation, c_ri, c_rj, c_w, c_unmin):
     """Lever arms, Delassus blocks and Signorini bounds of the contacts at the start of a step.
 
-    q, v: (n_rows, 3) start-of-step coordinates and velocities; inv_m (n_rows, 3).
-    Outputs: c_ri, c_rj (C, 2) lever arms; c_w (C, 3) = (W_nn, W_nt, W_tt); c_unmin (C,).
+    The fields of a ContactArrays record (nscd.interactions) by name; q, v: (n_rows, 3)
+    start-of-step coordinates and velocities; inv_m (n_rows, 3). Outputs c_ri, c_rj, c_w,
+    c_unmin. (A parallel kernel takes arrays, not the record: Numba 0.68 loses some stores of
+    a parallel loop into a record's arrays.)
     """
     for c in prange(n_contacts):
         i = c_i[c]
@@ -55,9 +57,10 @@ def assemble_contacts(n_contacts, c_i, c_j, c_normal, c_point, c_gap, q, v, inv_
         c_rj[c, 0], c_rj[c, 1] = rjx, rjy
         c_w[c, 0], c_w[c, 1], c_w[c, 2] = delassus_block(inv_m, i, j, rix, riy, rjx, rjy, nx, ny)
         un, _ = relative_velocity(v, i, j, rix, riy, rjx, rjy, nx, ny)
-        g_star = c_gap[c] + h * (1.0 - theta) * un
+        gap = c_gap[c]
+        g_star = gap + h * (1.0 - theta) * un
         if restitution > 0.0:
-            if c_gap[c] + h * un <= 0.0:
+            if gap + h * un <= 0.0:
                 c_unmin[c] = -restitution * min(un, 0.0)
             else:
                 c_unmin[c] = -max(g_star, 0.0) / (h * theta)
@@ -96,31 +99,31 @@ def coulomb_impulse(u0n, u0t, w_nn, w_nt, w_tt, mu, unmin):
 
 
 @njit(cache=True)
-def sweep_contacts(order, first, last, c_i, c_j, c_normal, c_ri, c_rj, c_w, c_mu, c_unmin, c_r,
-                   v, inv_m):
-    """One Gauss–Seidel pass over the contacts order[first:last]; return (Σ|δr|², Σ|r|²) for
-    the stop test.
+def sweep_contacts(contacts, first, last, v, inv_m):
+    """One Gauss–Seidel pass over the contacts order[first:last] of ``contacts``
+    (ContactArrays); return (Σ|δr|², Σ|r|²) for the stop test.
 
     v (n_rows, 3) holds the current velocities, which include every current impulse.
     """
+    c_r = contacts.r
     change = 0.0
     norm = 0.0
     for k in range(first, last):
-        c = order[k]
-        unmin = c_unmin[c]
+        c = contacts.order[k]
+        unmin = contacts.unmin[c]
         if unmin == INACTIVE:
             continue
-        i = c_i[c]
-        j = c_j[c]
-        rix, riy = c_ri[c, 0], c_ri[c, 1]
-        rjx, rjy = c_rj[c, 0], c_rj[c, 1]
-        nx, ny = c_normal[c, 0], c_normal[c, 1]
-        w_nn, w_nt, w_tt = c_w[c, 0], c_w[c, 1], c_w[c, 2]
+        i = contacts.i[c]
+        j = contacts.j[c]
+        rix, riy = contacts.ri[c, 0], contacts.ri[c, 1]
+        rjx, rjy = contacts.rj[c, 0], contacts.rj[c, 1]
+        nx, ny = contacts.normal[c, 0], contacts.normal[c, 1]
+        w_nn, w_nt, w_tt = contacts.w[c, 0], contacts.w[c, 1], contacts.w[c, 2]
         un, ut = relative_velocity(v, i, j, rix, riy, rjx, rjy, nx, ny)
         rn_old, rt_old = c_r[c, 0], c_r[c, 1]
         u0n = un - w_nn * rn_old - w_nt * rt_old
         u0t = ut - w_nt * rn_old - w_tt * rt_old
-        rn, rt = coulomb_impulse(u0n, u0t, w_nn, w_nt, w_tt, c_mu[c], unmin)
+        rn, rt = coulomb_impulse(u0n, u0t, w_nn, w_nt, w_tt, contacts.mu[c], unmin)
         drn = rn - rn_old
         drt = rt - rt_old
         if drn != 0.0 or drt != 0.0:
@@ -133,12 +136,14 @@ def sweep_contacts(order, first, last, c_i, c_j, c_normal, c_ri, c_rj, c_w, c_mu
 
 
 @njit(cache=True)
-def apply_contact_impulses(n_contacts, c_i, c_j, c_normal, c_ri, c_rj, c_unmin, c_r, v, inv_m):
+def apply_contact_impulses(contacts, n_contacts, v, inv_m):
     """Warm start: add the velocity changes of the current impulses (inactive ones are zeroed)."""
+    c_r = contacts.r
     for c in range(n_contacts):
-        if c_unmin[c] == INACTIVE:
+        if contacts.unmin[c] == INACTIVE:
             c_r[c, 0] = 0.0
             c_r[c, 1] = 0.0
             continue
-        apply_impulse(v, inv_m, c_i[c], c_j[c], c_ri[c, 0], c_ri[c, 1], c_rj[c, 0], c_rj[c, 1],
-                      c_normal[c, 0], c_normal[c, 1], c_r[c, 0], c_r[c, 1])
+        apply_impulse(v, inv_m, contacts.i[c], contacts.j[c], contacts.ri[c, 0],
+                      contacts.ri[c, 1], contacts.rj[c, 0], contacts.rj[c, 1],
+                      contacts.normal[c, 0], contacts.normal[c, 1], c_r[c, 0], c_r[c, 1])

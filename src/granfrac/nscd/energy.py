@@ -7,7 +7,7 @@ the grains the work P · v_w. For θ = ½, ½ v⁺·M v⁺ - ½ v⁻·M v⁻ = P
     W_walls = ΔE_kin + ΔE_elastic + D_friction + D_shocks + D_damping + E_broken + numerical,
 
 with D_friction = -Σ r_t ū_t and D_shocks = -Σ r_n ū_n over the contacts, D_damping the work of
-the dampers' part of the bond impulses (summed by ``cohesion.kernels.update_bonds``, which
+the dampers' part of the bond impulses (summed by ``nscd.bonds.update_bonds``, which
 has ū at hand), E_broken the elastic energy of the interactions when they broke, and the
 remainder the θ-method's own dissipation in the springs (zero to first order); the load stage
 records every term and their closure.
@@ -21,20 +21,21 @@ from granfrac.nscd.local import relative_velocity
 
 
 @njit(cache=True)
-def contact_work(n_contacts, c_i, c_j, c_normal, c_ri, c_rj, c_r, v_start, v_end, theta,
-                 n_bodies):
-    """(D_friction, D_shocks, W_walls) of the contacts over the step just taken."""
+def contact_work(contacts, n_contacts, v_start, v_end, theta, n_bodies):
+    """(D_friction, D_shocks, W_walls) of the contacts (ContactArrays) over the step just
+    taken."""
     friction = 0.0
     shocks = 0.0
     walls = 0.0
     for c in range(n_contacts):
-        i = c_i[c]
-        j = c_j[c]
-        rix, riy, rjx, rjy = c_ri[c, 0], c_ri[c, 1], c_rj[c, 0], c_rj[c, 1]
-        nx, ny = c_normal[c, 0], c_normal[c, 1]
+        i = contacts.i[c]
+        j = contacts.j[c]
+        rix, riy = contacts.ri[c, 0], contacts.ri[c, 1]
+        rjx, rjy = contacts.rj[c, 0], contacts.rj[c, 1]
+        nx, ny = contacts.normal[c, 0], contacts.normal[c, 1]
         un1, ut1 = relative_velocity(v_end, i, j, rix, riy, rjx, rjy, nx, ny)
         un0, ut0 = relative_velocity(v_start, i, j, rix, riy, rjx, rjy, nx, ny)
-        rn, rt = c_r[c, 0], c_r[c, 1]
+        rn, rt = contacts.r[c, 0], contacts.r[c, 1]
         shocks -= rn * (theta * un1 + (1.0 - theta) * un0)
         friction -= rt * (theta * ut1 + (1.0 - theta) * ut0)
         if i >= n_bodies:

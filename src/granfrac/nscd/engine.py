@@ -12,15 +12,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from granfrac.cohesion import kernels as bond_kernels
+from granfrac.config import Config
 from granfrac.contact.broad import BroadPhase
 from granfrac.contact.detect import detect_contacts, remap_slots, remember_impulses
 from granfrac.contact.persist import advance_contacts, largest_motion
+from granfrac.nscd import bonds as bond_kernels
 from granfrac.nscd.blocks import N_GROUPS, group_interactions, split_bodies
 from granfrac.nscd.contacts import assemble_contacts
 from granfrac.nscd.energy import contact_work
 from granfrac.nscd.integrate import (free_velocities, kinetic_energy, update_positions,
                                      update_rotations, world_vertices)
+from granfrac.nscd.interactions import bond_arrays, contact_arrays
 from granfrac.nscd.solver import solve_interactions
 from granfrac.state import (WALL_BOTTOM, WALL_LEFT, WALL_RIGHT, WALL_TOP, BondSet, Bodies,
                             Walls)
@@ -32,24 +34,30 @@ ENERGY_TERMS = ("work_walls", "elastic_energy", "dissipated_friction", "dissipat
                 "dissipated_damping", "released_breakage")
 
 
+# The config's defaults are the engine's: one source.
+_DEFAULT = Config()
+
+
 @dataclass
 class StepParameters:
-    """What a step needs besides the scene. Lengths in d, times in t0."""
+    """What a step needs besides the scene. Lengths in d, times in t0. The defaults are the
+    config's (DESIGN §2); gravity, restitution, overlap relaxation and the flags are the
+    stages' own."""
 
-    dt: float = 0.1
-    theta: float = 0.5
-    tol: float = 1e-4
-    max_iter: int = 1000
-    alert: float = 0.05
-    margin: float = 0.25
-    mu_pp: float = 0.3
-    mu_pw: float = 0.5
+    dt: float = _DEFAULT.time.dt
+    theta: float = _DEFAULT.solver.theta
+    tol: float = _DEFAULT.solver.tol
+    max_iter: int = _DEFAULT.solver.max_iter
+    alert: float = _DEFAULT.contact.alert
+    margin: float = _DEFAULT.contact.margin
+    mu_pp: float = _DEFAULT.contact.mu_pp
+    mu_pw: float = _DEFAULT.contact.mu_pw
+    refresh_distance: float = _DEFAULT.contact.refresh_distance
     restitution: float = 0.0
     overlap_relaxation: float = 0.0
     gravity: tuple[float, float] = (0.0, 0.0)
     implicit_bonds: bool = True
     track_energy: bool = False
-    refresh_distance: float = 0.0
 
 
 def step_parameters(config, **changes) -> StepParameters:
@@ -116,7 +124,6 @@ class Engine:
         # Blocks of the two-thread sweep, fixed for the life of the engine (nscd.blocks).
         self.block = split_bodies(self.q[:, 0], nb, n_rows)
         self.group_sums = np.zeros((N_GROUPS, 2))
-        self.c_start = np.zeros(N_GROUPS + 1, dtype=np.int64)
         self._grow_contacts(self.broad.pair_i.shape[0])
         self.bonds = bonds
         self._init_bond_buffers()
@@ -127,44 +134,18 @@ class Engine:
 
     def _grow_contacts(self, pair_capacity: int) -> None:
         cap = 2 * pair_capacity
+        self.contacts = contact_arrays(cap)
         self.slot_feature = np.full(cap, -1, dtype=np.int64)
         self.slot_r = np.zeros((cap, 2))
-        self.c_i = np.zeros(cap, dtype=np.int64)
-        self.c_j = np.zeros(cap, dtype=np.int64)
-        self.c_normal = np.zeros((cap, 2))
-        self.c_point = np.zeros((cap, 2))
-        self.c_gap = np.zeros(cap)
-        self.c_mu = np.zeros(cap)
-        self.c_feature = np.zeros(cap, dtype=np.int64)
-        self.c_slot = np.zeros(cap, dtype=np.int64)
-        self.c_r = np.zeros((cap, 2))
-        self.c_ri = np.zeros((cap, 2))
-        self.c_rj = np.zeros((cap, 2))
-        self.c_w = np.zeros((cap, 3))
-        self.c_unmin = np.zeros(cap)
-        self.c_order = np.zeros(cap, dtype=np.int64)
         self.n_contacts = 0
         self._pair_count = np.zeros(pair_capacity, dtype=np.int64)
 
     def _init_bond_buffers(self) -> None:
-        n = 0 if self.bonds is None else self.bonds.n
         if self.bonds is None:
-            self.bonds = _empty_bonds()
-        b = self.bonds
-        self.b_pi = np.ascontiguousarray(b.point_i, dtype=np.float64).reshape(-1, 2)
-        self.b_pj = np.ascontiguousarray(b.point_j, dtype=np.float64).reshape(-1, 2)
-        self.b_normal = np.zeros((n, 2))
-        self.b_ri = np.zeros((n, 2))
-        self.b_rj = np.zeros((n, 2))
-        self.b_length = np.zeros(n)
-        self.b_minv = np.zeros((n, 4))
-        self.b_bias = np.zeros((n, 2))
-        self.b_a = np.zeros((n, 2))
-        self.b_u0 = np.zeros((n, 2))
-        self.b_r = np.zeros((n, 2))
-        self.b_order = np.zeros(n, dtype=np.int64)
-        self.b_start = np.zeros(N_GROUPS + 1, dtype=np.int64)
-        group_interactions(n, b.i, b.j, self.block, self.b_order, self.b_start)
+            self.bonds = no_bonds()
+        self.bond_arrays = bond_arrays(self.bonds)
+        b = self.bond_arrays
+        group_interactions(self.bonds.n, b.i, b.j, self.block, b.order, b.start)
         self.n_broken = int(np.count_nonzero(b.broken))
         self._bond_energy = np.zeros(3)
         self.energy = dict.fromkeys(ENERGY_TERMS, 0.0)
@@ -173,10 +154,6 @@ class Engine:
 
     def set_wall_velocity(self, wall: int, velocity) -> None:
         self.wall_velocity[wall] = velocity
-
-    def remove_wall(self, wall: int) -> None:
-        self.wall_active[wall] = False
-        self.broad.invalidate()
 
     def lock_rotations(self) -> None:
         """Let the grains translate only: infinite inertia (their angles stay as they are)."""
@@ -195,20 +172,20 @@ class Engine:
                        self.world_vertices)
         if self.broad.stale(self.q, self.wall_normal):
             self._rebuild_pairs()
+        c = self.contacts
         self.n_contacts = detect_contacts(
             self.broad.pair_i, self.broad.pair_j, self.broad.n_pairs, nb, self.kind, self.q,
             self.radius_bound, self.vertex_offsets, self.world_vertices, self.wall_normal,
-            p.alert, p.mu_pp, p.mu_pw, self.slot_feature, self.slot_r, self.c_i, self.c_j,
-            self.c_normal, self.c_point, self.c_gap, self.c_mu, self.c_feature, self.c_slot,
-            self.c_r, self._pair_count)
+            p.alert, p.mu_pp, p.mu_pw, self.slot_feature, self.slot_r, c.i, c.j, c.normal,
+            c.point, c.gap, c.mu, c.feature, c.slot, c.r, self._pair_count)
         return self.n_contacts
 
     def request_full_pass(self) -> None:
         """Make the next step run the full narrow phase, with the latest impulses in the pairs'
         warm-start slots (a checkpoint stores them)."""
         if not self.full_pass_due:
-            remember_impulses(self.broad.n_pairs, self.n_contacts, self.c_feature, self.c_slot,
-                              self.c_r, self.slot_feature, self.slot_r)
+            remember_impulses(self.broad.n_pairs, self.n_contacts, self.contacts,
+                              self.slot_feature, self.slot_r)
         self.full_pass_due = True
 
     def _step_contacts(self) -> int:
@@ -216,7 +193,8 @@ class Engine:
         else those of the last step, moved with their bodies at its end."""
         if self.full_pass_due or self.broad.stale(self.q, self.wall_normal):
             nc = self.detect()
-            group_interactions(nc, self.c_i, self.c_j, self.block, self.c_order, self.c_start)
+            c = self.contacts
+            group_interactions(nc, c.i, c.j, self.block, c.order, c.start)
             self.q_narrow[:] = self.q
             self.full_pass_due = self.params.refresh_distance <= 0.0
             self.n_full_passes += 1
@@ -232,67 +210,57 @@ class Engine:
         nc = self._step_contacts()
         # Assemble: local frames, Delassus blocks, Signorini bounds, bond constants.
         np.copyto(self.v_start, self.v)
-        assemble_contacts(nc, self.c_i, self.c_j, self.c_normal, self.c_point, self.c_gap,
-                          self.q, self.v_start, self.inv_m, h, theta, p.restitution,
-                          p.overlap_relaxation, self.c_ri,
-                          self.c_rj, self.c_w, self.c_unmin)
-        nbond = self.bonds.n
-        bk = bond_kernels
-        b = self.bonds
-        if nbond:
-            bk.bond_frames(nbond, b.i, b.j, self.b_pi, self.b_pj, self.q, self.rot,
-                           self.b_normal, self.b_ri, self.b_rj)
-            bk.assemble_bonds(nbond, b.i, b.j, self.b_normal, self.b_ri, self.b_rj, b.kn, b.kt,
-                              b.cn, b.ct, b.delta, b.broken, self.v_start, self.inv_m, h, theta,
-                              self.b_minv, self.b_bias, self.b_a, self.b_u0)
+        contacts, bonds = self.contacts, self.bond_arrays
+        assemble_contacts(nc, contacts.i, contacts.j, contacts.normal, contacts.point,
+                          contacts.gap, self.q, self.v_start, self.inv_m, h, theta,
+                          p.restitution, p.overlap_relaxation, contacts.ri, contacts.rj,
+                          contacts.w, contacts.unmin)
+        n_bonds = self.bonds.n
+        if n_bonds:
+            b = bonds
+            bond_kernels.bond_frames(n_bonds, b.i, b.j, b.point_i, b.point_j, self.q, self.rot,
+                                     b.normal, b.ri, b.rj)
+            bond_kernels.assemble_bonds(n_bonds, b.i, b.j, b.normal, b.ri, b.rj, b.kn, b.kt,
+                                        b.cn, b.ct, b.delta, b.broken, self.v_start,
+                                        self.inv_m, h, theta, b.minv, b.bias, b.a, b.u0)
             if not p.implicit_bonds:
-                bk.explicit_bond_impulses(nbond, b.kn, b.kt, b.cn, b.ct, b.delta, b.broken,
-                                          self.b_u0, h, self.b_r)
+                bond_kernels.explicit_bond_impulses(bonds, h)
         # Solve: free velocities, then the Gauss–Seidel sweeps from the warm start.
         free_velocities(self.v, nb, p.gravity[0], p.gravity[1], h)
-        iterations, residual = solve_interactions(
-            self.v, self.inv_m, nc, self.c_i, self.c_j, self.c_normal, self.c_ri, self.c_rj,
-            self.c_w, self.c_mu, self.c_unmin, self.c_r, self.c_order, self.c_start, nbond, b.i,
-            b.j, self.b_normal, self.b_ri, self.b_rj, b.broken, self.b_minv, self.b_bias,
-            self.b_a, self.b_r, self.b_order, self.b_start, p.tol, p.max_iter, p.implicit_bonds,
-            self.group_sums)
+        iterations, residual = solve_interactions(self.v, self.inv_m, contacts, nc, bonds,
+                                                  p.tol, p.max_iter, p.implicit_bonds,
+                                                  self.group_sums)
         # Integrate: θ-method positions (walls move with their prescribed velocity).
         update_positions(self.q, self.v_start, self.v, h, theta, self.v_mean)
         update_rotations(self.q, self.rot)
         # Bonds: new displacements at the end of the step, then the breakage test.
         n_broken_now = 0
-        if nbond:
-            bk.bond_lengths(nbond, b.i, b.j, self.b_pi, self.b_pj, self.q, self.rot,
-                            self.b_length)
-            n_broken_now = bk.update_bonds(nbond, b.i, b.j, self.b_normal, self.b_ri, self.b_rj,
-                                           b.l0, self.b_length, b.kn, b.kt, b.cn, b.ct,
-                                           b.dn_max, b.dt_max, b.delta, b.broken, self.b_u0,
-                                           self.v, h, theta, p.implicit_bonds,
-                                           self._bond_energy)
+        if n_bonds:
+            bond_kernels.bond_lengths(n_bonds, b.i, b.j, b.point_i, b.point_j, self.q, self.rot,
+                                      b.length)
+            n_broken_now = bond_kernels.update_bonds(bonds, self.v, h, theta, p.implicit_bonds,
+                                                     self._bond_energy)
             self.n_broken += n_broken_now
             self.energy["elastic_energy"] = self._bond_energy[0]
             self.energy["released_breakage"] += self._bond_energy[1]
             if p.track_energy:
                 self.energy["dissipated_damping"] += self._bond_energy[2]
         if p.track_energy:
-            friction, shocks, walls = contact_work(nc, self.c_i, self.c_j, self.c_normal,
-                                                   self.c_ri, self.c_rj, self.c_r, self.v_start,
-                                                   self.v, theta, nb)
+            friction, shocks, walls = contact_work(contacts, nc, self.v_start, self.v, theta, nb)
             self.energy["dissipated_friction"] += friction
             self.energy["dissipated_shocks"] += shocks
             self.energy["work_walls"] += walls
         # Persist: move the contacts with their bodies unless a full pass is due next.
         if not self.full_pass_due:
-            advance_contacts(nc, self.c_i, self.c_j, self.c_ri, self.c_rj, self.c_normal,
-                             self.c_point, self.c_gap, self.v_mean, nb, h)
+            advance_contacts(nc, contacts.i, contacts.j, contacts.ri, contacts.rj,
+                             contacts.normal, contacts.point, contacts.gap, self.v_mean, nb, h)
             if largest_motion(self.q, self.q_narrow, self.radius_bound, nb) > p.refresh_distance:
                 self.request_full_pass()
         else:
-            remember_impulses(self.broad.n_pairs, nc, self.c_feature, self.c_slot, self.c_r,
-                              self.slot_feature, self.slot_r)
+            remember_impulses(self.broad.n_pairs, nc, contacts, self.slot_feature, self.slot_r)
         self.step_count += 1
         self.time += h
-        min_gap = float(self.c_gap[:nc].min()) if nc else np.inf
+        min_gap = float(contacts.gap[:nc].min()) if nc else np.inf
         return StepStats(iterations=int(iterations), residual=float(residual),
                          converged=bool(residual <= p.tol), n_contacts=nc,
                          n_broken_now=int(n_broken_now), min_gap=min_gap)
@@ -332,10 +300,11 @@ class Engine:
     def wall_forces(self) -> np.ndarray:
         """Force of each wall on the grains over the last step, Σ (r_n n + r_t t) / h: (W, 2)."""
         nc = self.n_contacts
-        on_wall = self.c_i[:nc] >= self.n_bodies
-        walls = self.c_i[:nc][on_wall] - self.n_bodies
-        n = self.c_normal[:nc][on_wall]
-        r = self.c_r[:nc][on_wall]
+        c = self.contacts
+        on_wall = c.i[:nc] >= self.n_bodies
+        walls = c.i[:nc][on_wall] - self.n_bodies
+        n = c.normal[:nc][on_wall]
+        r = c.r[:nc][on_wall]
         fx = r[:, 0] * n[:, 0] - r[:, 1] * n[:, 1]
         fy = r[:, 0] * n[:, 1] + r[:, 1] * n[:, 0]
         force = np.zeros((self.n_walls, 2))
@@ -369,7 +338,8 @@ class Engine:
                      velocity=self.wall_velocity.copy(), active=self.wall_active.copy())
 
 
-def _empty_bonds() -> BondSet:
+def no_bonds() -> BondSet:
+    """A BondSet of no interaction."""
     z = np.zeros(0)
     zi = np.zeros(0, dtype=np.int64)
     return BondSet(i=zi, j=zi, pair=zi, point_i=np.zeros((0, 2)), point_j=np.zeros((0, 2)),

@@ -12,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from granfrac.cohesion.kernels import apply_bond_impulses, sweep_bonds
 from granfrac.nscd.blocks import N_BLOCKS, SHARED
+from granfrac.nscd.bonds import apply_bond_impulses, sweep_bonds
 from granfrac.nscd.contacts import apply_contact_impulses, sweep_contacts
 
 # Below this many interactions a sweep is too short to be worth waking a second thread.
@@ -21,38 +21,29 @@ PARALLEL_SWEEP_SIZE = 4000
 
 
 @njit(cache=True)
-def solve_interactions(v, inv_m, n_contacts, c_i, c_j, c_normal, c_ri, c_rj, c_w, c_mu, c_unmin,
-                       c_r, c_order, c_start, n_bonds, b_i, b_j, b_normal, b_ri, b_rj, b_broken,
-                       b_minv, b_bias, b_a, b_r, b_order, b_start, tol, max_iter,
-                       implicit_bonds, sums):
+def solve_interactions(v, inv_m, contacts, n_contacts, bonds, tol, max_iter, implicit_bonds,
+                       sums):
     """Solve one step's local problems in place; return (sweeps, relative change of the last).
 
-    v (n_rows, 3) enters as the free velocities and leaves as v⁺; c_r, b_r hold the warm-start
-    impulses on entry and the solution on exit. c_order, b_order with c_start, b_start are the
-    groups of ``blocks.group_interactions``; sums (N_GROUPS, 2) is scratch. With implicit_bonds
-    false the bonds' impulses (explicit forces) are applied once and not swept. The blocks are
-    swept on two threads from PARALLEL_SWEEP_SIZE interactions on, one after the other below:
-    the same order, so the same result.
+    v (n_rows, 3) enters as the free velocities and leaves as v⁺; contacts.r (ContactArrays)
+    and bonds.r (BondArrays, nscd.interactions) hold the warm-start impulses on entry and the
+    solution on exit; their order and start are the groups of ``blocks.group_interactions``.
+    sums (N_GROUPS, 2) is scratch. With implicit_bonds false the bonds' impulses (explicit
+    forces) are applied once and not swept. The blocks are swept on two threads from
+    PARALLEL_SWEEP_SIZE interactions on, one after the other below: the same order, so the same
+    result.
     """
-    apply_contact_impulses(n_contacts, c_i, c_j, c_normal, c_ri, c_rj, c_unmin, c_r, v, inv_m)
-    apply_bond_impulses(n_bonds, b_i, b_j, b_normal, b_ri, b_rj, b_broken, b_r, v, inv_m)
-    parallel = n_contacts + n_bonds >= PARALLEL_SWEEP_SIZE
+    apply_contact_impulses(contacts, n_contacts, v, inv_m)
+    apply_bond_impulses(bonds, v, inv_m)
+    parallel = n_contacts + bonds.i.shape[0] >= PARALLEL_SWEEP_SIZE
     change = 0.0
     for sweep in range(1, max_iter + 1):
         if parallel:
-            _sweep_blocks_in_parallel(c_i, c_j, c_normal, c_ri, c_rj, c_w, c_mu, c_unmin, c_r,
-                                      c_order, c_start, b_i, b_j, b_normal, b_ri, b_rj,
-                                      b_broken, b_minv, b_bias, b_a, b_r, b_order, b_start,
-                                      implicit_bonds, v, inv_m, sums)
+            _sweep_blocks_in_parallel(contacts, bonds, implicit_bonds, v, inv_m, sums)
         else:
             for block in range(N_BLOCKS):
-                _sweep_group(block, c_i, c_j, c_normal, c_ri, c_rj, c_w, c_mu, c_unmin, c_r,
-                             c_order, c_start, b_i, b_j, b_normal, b_ri, b_rj, b_broken,
-                             b_minv, b_bias, b_a, b_r, b_order, b_start, implicit_bonds, v,
-                             inv_m, sums)
-        _sweep_group(SHARED, c_i, c_j, c_normal, c_ri, c_rj, c_w, c_mu, c_unmin, c_r, c_order,
-                     c_start, b_i, b_j, b_normal, b_ri, b_rj, b_broken, b_minv, b_bias, b_a,
-                     b_r, b_order, b_start, implicit_bonds, v, inv_m, sums)
+                _sweep_group(block, contacts, bonds, implicit_bonds, v, inv_m, sums)
+        _sweep_group(SHARED, contacts, bonds, implicit_bonds, v, inv_m, sums)
         squared_change = sums[0, 0] + sums[1, 0] + sums[2, 0]
         squared_norm = sums[0, 1] + sums[1, 1] + sums[2, 1]
         change = np.sqrt(squared_change / squared_norm) if squared_norm > 0.0 else 0.0
@@ -62,27 +53,19 @@ def solve_interactions(v, inv_m, n_contacts, c_i, c_j, c_normal, c_ri, c_rj, c_w
 
 
 @njit(cache=True, parallel=True)
-def _sweep_blocks_in_parallel(c_i, c_j, c_normal, c_ri, c_rj, c_w, c_mu, c_unmin, c_r, c_order,
-                              c_start, b_i, b_j, b_normal, b_ri, b_rj, b_broken, b_minv, b_bias,
-                              b_a, b_r, b_order, b_start, implicit_bonds, v, inv_m, sums):
+def _sweep_blocks_in_parallel(contacts, bonds, implicit_bonds, v, inv_m, sums):
     """The two blocks' passes at once (they share no body: nscd.blocks)."""
     for block in prange(N_BLOCKS):
-        _sweep_group(block, c_i, c_j, c_normal, c_ri, c_rj, c_w, c_mu, c_unmin, c_r, c_order,
-                     c_start, b_i, b_j, b_normal, b_ri, b_rj, b_broken, b_minv, b_bias, b_a,
-                     b_r, b_order, b_start, implicit_bonds, v, inv_m, sums)
+        _sweep_group(block, contacts, bonds, implicit_bonds, v, inv_m, sums)
 
 
 @njit(cache=True)
-def _sweep_group(g, c_i, c_j, c_normal, c_ri, c_rj, c_w, c_mu, c_unmin, c_r, c_order, c_start,
-                 b_i, b_j, b_normal, b_ri, b_rj, b_broken, b_minv, b_bias, b_a, b_r, b_order,
-                 b_start, implicit_bonds, v, inv_m, sums):
+def _sweep_group(g, contacts, bonds, implicit_bonds, v, inv_m, sums):
     """One pass over group g: its cohesive interactions (if implicit), then its contacts;
     sums[g] = (Σ|δr|², Σ|r|²)."""
     dc = nc = 0.0
     if implicit_bonds:
-        dc, nc = sweep_bonds(b_order, b_start[g], b_start[g + 1], b_i, b_j, b_normal, b_ri,
-                             b_rj, b_broken, b_minv, b_bias, b_a, b_r, v, inv_m)
-    dk, nk = sweep_contacts(c_order, c_start[g], c_start[g + 1], c_i, c_j, c_normal, c_ri, c_rj,
-                            c_w, c_mu, c_unmin, c_r, v, inv_m)
+        dc, nc = sweep_bonds(bonds, bonds.start[g], bonds.start[g + 1], v, inv_m)
+    dk, nk = sweep_contacts(contacts, contacts.start[g], contacts.start[g + 1], v, inv_m)
     sums[g, 0] = dc + dk
     sums[g, 1] = nc + nk

@@ -134,11 +134,12 @@ def energy_closure(terms: dict, kinetic: float, kinetic0: float) -> float:
 
 def _snapshot(engine: Engine, test: Test) -> Snapshot:
     nb, nc = engine.n_bodies, engine.n_contacts
+    contacts = engine.contacts
     return Snapshot(step=engine.step_count, time=engine.time, strain=_strain(engine, test),
                     center=engine.q[:nb, :2].copy(), angle=engine.q[:nb, 2].copy(),
-                    broken=engine.bonds.broken.copy(), contact_i=engine.c_i[:nc].copy(),
-                    contact_j=engine.c_j[:nc].copy(), contact_normal=engine.c_normal[:nc].copy(),
-                    contact_rn=engine.c_r[:nc, 0].copy(), wall_point=engine.q[nb:, :2].copy())
+                    broken=engine.bonds.broken.copy(), contact_i=contacts.i[:nc].copy(),
+                    contact_j=contacts.j[:nc].copy(), contact_normal=contacts.normal[:nc].copy(),
+                    contact_rn=contacts.r[:nc, 0].copy(), wall_point=engine.q[nb:, :2].copy())
 
 
 def all_snapshots(test: Test) -> list[Snapshot]:
@@ -160,7 +161,7 @@ def _checkpoint(engine: Engine, test: Test) -> dict[str, np.ndarray]:
     n = broad.n_pairs
     return dict(q=engine.q, v=engine.v, wall_velocity=engine.wall_velocity,
                 wall_active=engine.wall_active, bond_delta=b.delta, bond_broken=b.broken,
-                bond_r=engine.b_r, pair_i=broad.pair_i[:n], pair_j=broad.pair_j[:n],
+                bond_r=engine.bond_arrays.r, pair_i=broad.pair_i[:n], pair_j=broad.pair_j[:n],
                 pair_key=broad.pair_key[:n], slot_feature=engine.slot_feature[:2 * n],
                 slot_r=engine.slot_r[:2 * n], q_ref=broad.q_ref,
                 counters=np.array([engine.step_count, engine.n_broken, test.sum_iterations,
@@ -179,7 +180,7 @@ def _restore(engine: Engine, checkpoint: dict[str, np.ndarray], test: Test) -> N
         engine.wall_active[:] = checkpoint["wall_active"]
         engine.bonds.delta[:] = checkpoint["bond_delta"]
         engine.bonds.broken[:] = checkpoint["bond_broken"]
-        engine.b_r[:] = checkpoint["bond_r"]
+        engine.bond_arrays.r[:] = checkpoint["bond_r"]
         engine.restore_pairs(checkpoint["pair_i"], checkpoint["pair_j"], checkpoint["pair_key"],
                              checkpoint["slot_feature"], checkpoint["slot_r"],
                              checkpoint["q_ref"])

@@ -33,6 +33,10 @@ def _world_point(q, rot, body, px, py):
     return q[body, 0] + c * px - s * py, q[body, 1] + s * px + c * py
 
 
+# The parallel kernels take the record's arrays, not the record: Numba 0.68 loses some stores
+# of a parallel loop into a record's arrays.
+
+
 @njit(cache=True, parallel=True)
 def bond_frames(n_bonds, b_i, b_j, b_pi, b_pj, q, rot, b_normal, b_ri, b_rj):
     """Frame normal (B, 2) and lever arms (B, 2) of every interaction at coordinates q
@@ -93,25 +97,25 @@ def assemble_bonds(n_bonds, b_i, b_j, b_normal, b_ri, b_rj, b_kn, b_kt, b_cn, b_
 
 
 @njit(cache=True)
-def sweep_bonds(order, first, last, b_i, b_j, b_normal, b_ri, b_rj, b_broken, b_minv, b_bias,
-                b_a, b_r, v, inv_m):
-    """One Gauss–Seidel pass over the intact interactions order[first:last]; return
-    (Σ|δr|², Σ|r|²)."""
+def sweep_bonds(bonds, first, last, v, inv_m):
+    """One Gauss–Seidel pass over the intact interactions order[first:last] of ``bonds``;
+    return (Σ|δr|², Σ|r|²)."""
+    b_r = bonds.r
     change = 0.0
     norm = 0.0
     for k in range(first, last):
-        b = order[k]
-        if b_broken[b]:
+        b = bonds.order[k]
+        if bonds.broken[b]:
             continue
-        i = b_i[b]
-        j = b_j[b]
-        rix, riy, rjx, rjy = b_ri[b, 0], b_ri[b, 1], b_rj[b, 0], b_rj[b, 1]
-        nx, ny = b_normal[b, 0], b_normal[b, 1]
+        i = bonds.i[b]
+        j = bonds.j[b]
+        rix, riy, rjx, rjy = bonds.ri[b, 0], bonds.ri[b, 1], bonds.rj[b, 0], bonds.rj[b, 1]
+        nx, ny = bonds.normal[b, 0], bonds.normal[b, 1]
         un, ut = relative_velocity(v, i, j, rix, riy, rjx, rjy, nx, ny)
-        res_n = b_r[b, 0] + b_bias[b, 0] + b_a[b, 0] * un
-        res_t = b_r[b, 1] + b_bias[b, 1] + b_a[b, 1] * ut
-        drn = -(b_minv[b, 0] * res_n + b_minv[b, 1] * res_t)
-        drt = -(b_minv[b, 2] * res_n + b_minv[b, 3] * res_t)
+        res_n = b_r[b, 0] + bonds.bias[b, 0] + bonds.a[b, 0] * un
+        res_t = b_r[b, 1] + bonds.bias[b, 1] + bonds.a[b, 1] * ut
+        drn = -(bonds.minv[b, 0] * res_n + bonds.minv[b, 1] * res_t)
+        drt = -(bonds.minv[b, 2] * res_n + bonds.minv[b, 3] * res_t)
         apply_impulse(v, inv_m, i, j, rix, riy, rjx, rjy, nx, ny, drn, drt)
         b_r[b, 0] += drn
         b_r[b, 1] += drt
@@ -121,59 +125,63 @@ def sweep_bonds(order, first, last, b_i, b_j, b_normal, b_ri, b_rj, b_broken, b_
 
 
 @njit(cache=True)
-def apply_bond_impulses(n_bonds, b_i, b_j, b_normal, b_ri, b_rj, b_broken, b_r, v, inv_m):
+def apply_bond_impulses(bonds, v, inv_m):
     """Warm start: add the velocity changes of the current impulses of intact interactions."""
-    for b in range(n_bonds):
-        if b_broken[b]:
+    b_r = bonds.r
+    for b in range(bonds.i.shape[0]):
+        if bonds.broken[b]:
             b_r[b, 0] = 0.0
             b_r[b, 1] = 0.0
             continue
-        apply_impulse(v, inv_m, b_i[b], b_j[b], b_ri[b, 0], b_ri[b, 1], b_rj[b, 0], b_rj[b, 1],
-                      b_normal[b, 0], b_normal[b, 1], b_r[b, 0], b_r[b, 1])
+        apply_impulse(v, inv_m, bonds.i[b], bonds.j[b], bonds.ri[b, 0], bonds.ri[b, 1],
+                      bonds.rj[b, 0], bonds.rj[b, 1], bonds.normal[b, 0], bonds.normal[b, 1],
+                      b_r[b, 0], b_r[b, 1])
 
 
 @njit(cache=True)
-def explicit_bond_impulses(n_bonds, b_kn, b_kt, b_cn, b_ct, b_delta, b_broken, b_u0, h, b_r):
+def explicit_bond_impulses(bonds, h):
     """Explicit option: r = h F with F = -K Δ - C u from the start of the step."""
-    for b in range(n_bonds):
-        if b_broken[b]:
+    b_r = bonds.r
+    for b in range(bonds.i.shape[0]):
+        if bonds.broken[b]:
             b_r[b, 0] = 0.0
             b_r[b, 1] = 0.0
             continue
-        b_r[b, 0] = -h * (b_kn[b] * b_delta[b, 0] + b_cn[b] * b_u0[b, 0])
-        b_r[b, 1] = -h * (b_kt[b] * b_delta[b, 1] + b_ct[b] * b_u0[b, 1])
+        b_r[b, 0] = -h * (bonds.kn[b] * bonds.delta[b, 0] + bonds.cn[b] * bonds.u0[b, 0])
+        b_r[b, 1] = -h * (bonds.kt[b] * bonds.delta[b, 1] + bonds.ct[b] * bonds.u0[b, 1])
 
 
 @njit(cache=True)
-def update_bonds(n_bonds, b_i, b_j, b_normal, b_ri, b_rj, b_l0, b_length, b_kn, b_kt, b_cn,
-                 b_ct, b_dn_max, b_dt_max, b_delta, b_broken, b_u0, v, h, theta, implicit, out):
+def update_bonds(bonds, v, h, theta, implicit, out):
     """End of step: new Δ, the breakage test and the step's bond energies.
 
-    b_length (B,) must hold the end-of-step lengths (bond_lengths at the new coordinates);
+    bonds.length must hold the end-of-step lengths (bond_lengths at the new coordinates);
     u⁺ is taken in the start-of-step frame, as in the sweep. Returns the number of interactions
     broken now, and fills out (3,) with the elastic energy ½ kn Δn² + ½ kt Δt² of the intact
     interactions, the elastic energy of those that broke now, and the work of the dampers over
     the step: their impulse -h C u (u⁺ implicit, u⁻ explicit) against ū = θ u⁺ + (1 - θ) u⁻,
     positive, the energy they take out (nscd.energy).
     """
+    b_delta, b_broken = bonds.delta, bonds.broken
     n_new = 0
     elastic = 0.0
     released = 0.0
     damped = 0.0
-    for b in range(n_bonds):
+    for b in range(bonds.i.shape[0]):
         if b_broken[b]:
             continue
-        un1, ut1 = relative_velocity(v, b_i[b], b_j[b], b_ri[b, 0], b_ri[b, 1], b_rj[b, 0],
-                                     b_rj[b, 1], b_normal[b, 0], b_normal[b, 1])
-        un0, ut0 = b_u0[b, 0], b_u0[b, 1]
+        un1, ut1 = relative_velocity(v, bonds.i[b], bonds.j[b], bonds.ri[b, 0], bonds.ri[b, 1],
+                                     bonds.rj[b, 0], bonds.rj[b, 1], bonds.normal[b, 0],
+                                     bonds.normal[b, 1])
+        un0, ut0 = bonds.u0[b, 0], bonds.u0[b, 1]
         un = un1 if implicit else un0
         ut = ut1 if implicit else ut0
-        damped += h * (b_cn[b] * un * (theta * un1 + (1.0 - theta) * un0)
-                       + b_ct[b] * ut * (theta * ut1 + (1.0 - theta) * ut0))
+        damped += h * (bonds.cn[b] * un * (theta * un1 + (1.0 - theta) * un0)
+                       + bonds.ct[b] * ut * (theta * ut1 + (1.0 - theta) * ut0))
         b_delta[b, 1] += h * (theta * ut1 + (1.0 - theta) * ut0)
-        b_delta[b, 0] = b_length[b] - b_l0[b]
-        energy = 0.5 * (b_kn[b] * b_delta[b, 0] ** 2 + b_kt[b] * b_delta[b, 1] ** 2)
-        if b_delta[b, 0] > b_dn_max[b] or abs(b_delta[b, 1]) > b_dt_max[b]:
+        b_delta[b, 0] = bonds.length[b] - bonds.l0[b]
+        energy = 0.5 * (bonds.kn[b] * b_delta[b, 0] ** 2 + bonds.kt[b] * b_delta[b, 1] ** 2)
+        if b_delta[b, 0] > bonds.dn_max[b] or abs(b_delta[b, 1]) > bonds.dt_max[b]:
             b_broken[b] = True
             n_new += 1
             released += energy
