@@ -1,7 +1,8 @@
 """The Gauss–Seidel sweep on hyperstatic problems solved by an independent NSCD library.
 
-The problems (shared/oracles, README there) give discs, contacts, free velocities and the
-Delassus operator; the engine's sweep must reach the oracles' natural-map residual (1e-10).
+The problems (tests/nscd/oracles, with their provenance in the README there) give discs,
+contacts, free velocities and the Delassus operator; the engine's sweep must reach the oracles'
+natural-map residual (1e-10).
 Impulses are not compared: the packing is hyperstatic, so the solution is not unique.
 """
 
@@ -15,14 +16,12 @@ from contacts_only import solve_contacts
 from granfrac.nscd.local import delassus_block
 from granfrac.nscd.residual import natural_map_residual
 
-ORACLES = Path(__file__).resolve().parents[3] / "shared" / "oracles"
+ORACLES = Path(__file__).resolve().parent / "oracles"
 
 
 def _load(name):
-    path = ORACLES / name
-    if not path.exists():
-        pytest.skip(f"oracle file {path} not present")
-    return np.load(path)
+    """The oracle problem ``name``: a missing file is an error, not a skip (they are data)."""
+    return np.load(ORACLES / name)
 
 
 def _engine_problem(data):
