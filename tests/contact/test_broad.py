@@ -172,16 +172,21 @@ def test_the_list_is_sound_for_any_scene(seed, n_bodies, alert, margin):
     random_walk(seed, n_bodies, alert, margin, n_moves=40)
 
 
+def built_list(seed, n_bodies, size, margin):
+    """A scene of mixed grains and walls and its freshly built list (alert 0.05)."""
+    rng = np.random.default_rng(seed)
+    bodies = mixed_grains(rng, n_bodies, size)
+    walls = walls_around(size)
+    q = scene_rows(bodies, walls)
+    broad = BroadPhase(bodies.n, q.shape[0], 0.05, margin)
+    broad.rebuild(q, bodies.radius_bound, walls.normal, walls.active)
+    return rng, walls, q, broad
+
+
 def test_small_moves_keep_the_list():
     """Grains and walls that move less than a quarter margin in all never call for a rebuild."""
-    rng = np.random.default_rng(3)
-    bodies = mixed_grains(rng, 30, 8.0)
-    walls = walls_around(8.0)
-    q = scene_rows(bodies, walls)
     margin = 0.2
-    broad = BroadPhase(bodies.n, q.shape[0], 0.05, margin)
-    assert broad.stale(q, walls.normal)  # never built
-    broad.rebuild(q, bodies.radius_bound, walls.normal, walls.active)
+    rng, walls, q, broad = built_list(3, 30, 8.0, margin)
     q0 = q.copy()
     for _ in range(20):
         angle = rng.uniform(0.0, 2 * np.pi, q.shape[0])
@@ -193,17 +198,16 @@ def test_small_moves_keep_the_list():
     assert broad.stale(q, walls.normal)
 
 
-def test_a_wall_closing_in_calls_for_a_rebuild():
-    """A wall that moves towards a grain by more than the margin, grains at rest: stale."""
-    rng = np.random.default_rng(4)
-    bodies = mixed_grains(rng, 20, 6.0)
-    walls = walls_around(6.0)
-    q = scene_rows(bodies, walls)
+def test_a_wall_closing_in_calls_for_a_rebuild_and_one_backing_off_does_not():
+    """Grains at rest: a wall that moves towards them by more than the margin makes the list
+    stale; walls that move away, however far, cannot bring any pair within alert."""
     margin = 0.2
-    broad = BroadPhase(bodies.n, q.shape[0], 0.05, margin)
-    broad.rebuild(q, bodies.radius_bound, walls.normal, walls.active)
-    top = bodies.n + 1
-    q[top, :2] += 1.01 * margin * walls.normal[1]
+    _, walls, q, broad = built_list(4, 20, 6.0, margin)
+    n_bodies = broad.n_bodies
+    q[n_bodies:, :2] -= 10.0 * margin * walls.normal
+    assert not broad.stale(q, walls.normal)
+    top = n_bodies + 1
+    q[top, :2] = broad.q_ref[top, :2] + 1.01 * margin * walls.normal[1]
     assert broad.stale(q, walls.normal)
 
 
