@@ -30,7 +30,8 @@ from timing import Timer, timed_kernels
 ROOT = Path(__file__).resolve().parent.parent
 DEMO = Path(__file__).resolve().parent / "out" / "demo"
 KERNELS = ("detect_contacts", "assemble_contacts", "solve_interactions", "world_vertices",
-           "update_rotations", "update_positions", "contact_work")
+           "update_rotations", "update_positions", "contact_work", "advance_contacts",
+           "largest_motion", "remember_impulses", "group_interactions")
 BOND_KERNELS = ("bond_frames", "assemble_bonds", "bond_lengths", "update_bonds")
 
 

@@ -61,5 +61,5 @@ def bonds() -> BondSet:
                    j=np.array([1, 1, 2, 2], dtype=np.int64),
                    pair=np.array([0, 0, 1, 1], dtype=np.int64),
                    point_i=rng.random((n, 2)), point_j=rng.random((n, 2)),
-                   delta=rng.random((n, 2)), tangent=rng.random((n, 2)),
+                   delta=rng.random((n, 2)),
                    broken=np.array([False, True, False, False]), **values)

@@ -272,4 +272,5 @@ def test_the_engine_grows_its_contact_buffers_with_the_list():
     expected = np.sort(np.concatenate([gaps, wall_gaps.ravel()]))
     expected = expected[expected <= engine.params.alert]
     assert n_contacts == expected.size > capacity0
-    np.testing.assert_allclose(np.sort(engine.c_gap[:n_contacts]), expected, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(np.sort(engine.contacts.gap[:n_contacts]), expected, rtol=0,
+                               atol=1e-12)

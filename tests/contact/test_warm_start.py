@@ -59,7 +59,9 @@ def settling_scene(seed=2):
     bodies.velocity[:] = rng.normal(0.0, 0.02, (radius.size, 2))
     bodies.omega[:] = rng.normal(0.0, 0.02, radius.size)
     walls = box_walls(0.0, n_side * 1.05, 0.0, n_side * 1.05 + 0.5)
-    return Engine(bodies, walls, StepParameters(dt=0.1, gravity=(0.0, -1e-2), tol=1e-6))
+    # The narrow phase at every step: a rebuild forces a full pass, which kept contacts skip.
+    return Engine(bodies, walls, StepParameters(dt=0.1, gravity=(0.0, -1e-2), tol=1e-6,
+                                                refresh_distance=0.0))
 
 
 def slots_by_key(engine):
@@ -88,8 +90,9 @@ def assert_same_step(a, b, stats_a, stats_b):
     assert stats_a == stats_b
     nc = a.n_contacts
     assert b.n_contacts == nc
-    for name in ("c_i", "c_j", "c_feature", "c_r", "c_normal", "c_gap"):
-        np.testing.assert_array_equal(getattr(a, name)[:nc], getattr(b, name)[:nc], err_msg=name)
+    for name in ("i", "j", "feature", "r", "normal", "gap"):
+        np.testing.assert_array_equal(getattr(a.contacts, name)[:nc],
+                                      getattr(b.contacts, name)[:nc], err_msg=name)
     np.testing.assert_array_equal(a.v, b.v)
     np.testing.assert_array_equal(a.q, b.q)
 

@@ -67,7 +67,7 @@ def test_one_explicit_step_applies_minus_h_k_delta_minus_h_c_u():
     engine = Engine(bodies, no_walls(), StepParameters(dt=h, implicit_bonds=False), bonds)
     stats = engine.step()
     assert stats.n_contacts == 0
-    np.testing.assert_allclose(engine.b_r[0], expected, rtol=1e-12)
+    np.testing.assert_allclose(engine.bond_arrays.r[0], expected, rtol=1e-12)
     # The velocities change by the impulse P = r_n n + r_t t (+P on j, −P on i).
     impulse = expected[0] * n + expected[1] * t
     dv = engine.v[:2] - v0

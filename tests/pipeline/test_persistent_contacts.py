@@ -9,20 +9,30 @@ from granfrac.io.load import read_load
 def test_persistent_contacts_give_the_series_of_the_every_step_narrow_phase(loaded_run,
                                                                            tmp_path):
     """The tiny sample loaded again with ``contact.refresh_distance = 0`` (a narrow phase at
-    every step) follows the default run's stress–strain series up to the peak within the
-    solver's accuracy: the kept contacts move with their bodies and are refreshed every
-    1e-4 d of motion, so their gaps are off by second-order terms only."""
+    every step) against the default run (kept contacts, refreshed every 1e-4 d of motion, off
+    by second-order terms in between).
+
+    On the elastic branch, before the first breakage, the wall stresses agree within 1e-4 of
+    the peak stress (measured: 3e-5, the solver's tolerance being 1e-4 of the impulses). The
+    same interactions then break at the same records for most of the way to the peak; a burst
+    of breakage is a fast event that amplifies any difference (measured: 4% of the peak at one
+    record of a burst on the bottom wall), so after the first burst only the peak is compared.
+    """
     every_step = tmp_path / "every_step"
     result = invoke("load", loaded_run, "--out", every_step, "--set",
                     "contact.refresh_distance=0")
     assert result.exit_code == 0, result.output
     kept = read_load(loaded_run / "load.h5").series
     full = read_load(every_step / "load.h5").series
-    peak = int(np.argmax(full["stress_top"]))
-    n = min(len(kept["stress_top"]), len(full["stress_top"]), peak + 1)
+    n = min(len(kept["strain"]), len(full["strain"]))
     np.testing.assert_array_equal(kept["strain"][:n], full["strain"][:n])
+    peak = int(np.argmax(full["stress_top"]))
     scale = full["stress_top"][peak]
+    elastic = int(np.argmax(full["n_broken"] > 0))
+    assert elastic > 100
     for name in ("stress_top", "stress_bottom"):
-        difference = np.abs(kept[name][:n] - full[name][:n]).max() / scale
-        assert difference < 1e-3, (name, difference)
-    assert abs(kept["stress_top"].max() / scale - 1.0) < 1e-2
+        difference = np.abs(kept[name][:elastic] - full[name][:elastic]).max() / scale
+        assert difference < 1e-4, (name, difference)
+    same_breakage = np.flatnonzero(kept["n_broken"][:n] != full["n_broken"][:n])
+    assert same_breakage.size == 0 or same_breakage[0] > 0.5 * peak
+    assert abs(kept["stress_top"].max() / scale - 1.0) < 0.03

@@ -13,10 +13,10 @@ points and moves them with the bodies instead (the manifold's features are kept)
 
 This is exact for a vertex on a face or a wall, and has second-order errors otherwise (a
 clipped point sliding along an inclined edge: the slide times the angle between the edges). A
-full pass comes back as soon as any grain has moved, or any vertex has turned, by more than
-``refresh_distance`` since the last one (``largest_motion``), when the broad phase is rebuilt,
-and whenever a stage asks for one; far below ``alert``, so that no pair the last pass left out
-can have come into touch.
+full pass comes back as soon as any grain or wall has moved, or any vertex has turned, by more
+than ``refresh_distance`` since the last one (``largest_motion``), when the broad phase is
+rebuilt, and whenever a stage asks for one; far below ``alert``, so that no pair the last pass
+left out can have come into touch.
 """
 
 from __future__ import annotations
@@ -60,11 +60,14 @@ def advance_contacts(n_contacts, c_i, c_j, c_ri, c_rj, c_normal, c_point, c_gap,
 
 @njit(cache=True)
 def largest_motion(q, q_ref, radius_bound, n_bodies):
-    """Largest distance a point of a grain can have moved since q_ref: |Δx| + |Δθ| r_bound."""
+    """Largest distance a point of a body can have moved since q_ref: |Δx| + |Δθ| r_bound for
+    a grain, |Δx| for a wall (rows from n_bodies on, which do not turn)."""
     largest = 0.0
-    for b in range(n_bodies):
+    for b in range(q.shape[0]):
         dx = q[b, 0] - q_ref[b, 0]
         dy = q[b, 1] - q_ref[b, 1]
-        largest = max(largest, math.sqrt(dx * dx + dy * dy)
-                      + abs(q[b, 2] - q_ref[b, 2]) * radius_bound[b])
+        moved = math.sqrt(dx * dx + dy * dy)
+        if b < n_bodies:
+            moved += abs(q[b, 2] - q_ref[b, 2]) * radius_bound[b]
+        largest = max(largest, moved)
     return largest

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from granfrac.config import Config
@@ -23,7 +24,7 @@ from granfrac.nscd.energy import contact_work
 from granfrac.nscd.integrate import (free_velocities, kinetic_energy, update_positions,
                                      update_rotations, world_vertices)
 from granfrac.nscd.interactions import bond_arrays, contact_arrays
-from granfrac.nscd.solver import solve_interactions
+from granfrac.nscd.solver import PARALLEL_SWEEP_SIZE, solve_interactions
 from granfrac.state import (WALL_BOTTOM, WALL_LEFT, WALL_RIGHT, WALL_TOP, BondSet, Bodies,
                             Walls)
 
@@ -178,6 +179,8 @@ class Engine:
             self.radius_bound, self.vertex_offsets, self.world_vertices, self.wall_normal,
             p.alert, p.mu_pp, p.mu_pw, self.slot_feature, self.slot_r, c.i, c.j, c.normal,
             c.point, c.gap, c.mu, c.feature, c.slot, c.r, self._pair_count)
+        # Called from outside a step, it leaves the contacts unsorted: the next step detects.
+        self.full_pass_due = True
         return self.n_contacts
 
     def request_full_pass(self) -> None:
@@ -201,6 +204,20 @@ class Engine:
         return self.n_contacts
 
     def step(self) -> StepStats:
+        """One step; below PARALLEL_SWEEP_SIZE interactions (at the last step) on one thread
+        only: waking a second thread for each kernel of a small scene costs more than it saves
+        (and far more on a busy machine). The parallel kernels write disjoint slots, so the
+        thread count does not change a bit."""
+        if self.n_contacts + self.bonds.n >= PARALLEL_SWEEP_SIZE:
+            return self._step()
+        threads = numba.get_num_threads()
+        numba.set_num_threads(1)
+        try:
+            return self._step()
+        finally:
+            numba.set_num_threads(threads)
+
+    def _step(self) -> StepStats:
         p = self.params
         h, theta = p.dt, p.theta
         nb = self.n_bodies

@@ -34,6 +34,8 @@ layers at φ ≈ 0.82. Two rules keep the mixing a mixing (docs/fidelity.md):
 
 from __future__ import annotations
 
+from typing import Callable
+
 import numpy as np
 
 from granfrac.config import Config
@@ -76,7 +78,8 @@ def _move_walls(engine: Engine, vx: float, vy: float) -> None:
     engine.set_wall_velocity(WALL_TOP, (0.0, -vy))
 
 
-def _mix(engine: Engine, config: Config, rng: np.random.Generator) -> float:
+def _mix(engine: Engine, config: Config, rng: np.random.Generator,
+         heartbeat: Callable[[], None] = lambda: None) -> float:
     """One mixing cycle: random velocities, elastic frictionless shocks, then all at rest.
 
     Starts from a relaxed packing at rest (spins too) and holds the kinetic energy at the
@@ -87,7 +90,7 @@ def _mix(engine: Engine, config: Config, rng: np.random.Generator) -> float:
     nb = engine.n_bodies
     params = engine.params
     _move_walls(engine, 0.0, 0.0)
-    relax_overlaps(engine, config)
+    relax_overlaps(engine, config, heartbeat)
     saved = (params.restitution, params.mu_pp, params.mu_pw, params.tol, params.max_iter)
     engine.v[:nb, 2] = 0.0
     engine.v[:nb, :2] = rng.normal(0.0, c.mix_velocity, (nb, 2))
@@ -102,6 +105,7 @@ def _mix(engine: Engine, config: Config, rng: np.random.Generator) -> float:
         if energy > 0.0:
             engine.v[:nb] *= np.sqrt(given / energy)
         lost = max(lost, 1.0 - energy / given)
+        heartbeat()
     params.restitution, params.mu_pp, params.mu_pw, params.tol, params.max_iter = saved
     engine.v[:nb] = 0.0
     return lost
@@ -164,6 +168,14 @@ def _compact(engine: Engine, config: Config, grain_area: float, target: float, v
     cycles, triggered, largest_overlap, energy_change = 0, 0, 0.0, 0.0
     since_mix = 0
     phi = phi_mixed = state["phi"]
+    move = 0
+
+    def heartbeat() -> None:
+        # Mixing and relaxation steps report too (the reporter throttles the lines): late in
+        # compaction they are most of the work.
+        progress("compaction", move, n_moves, phi=phi, target=target, steps=engine.step_count,
+                 mixing=cycles)
+
     for move in range(n_moves):
         if engine.step_count >= c.max_steps:
             raise SimulationError(
@@ -172,7 +184,7 @@ def _compact(engine: Engine, config: Config, grain_area: float, target: float, v
                 f"reached φ = {phi:.4f}", step=engine.step_count, cause="max_steps")
         if c.mix_every and (since_mix == c.mix_every
                             or (c.mix_dphi and phi - phi_mixed >= c.mix_dphi)):
-            energy_change = max(energy_change, _mix(engine, config, rng))
+            energy_change = max(energy_change, _mix(engine, config, rng, heartbeat))
             cycles, since_mix, phi_mixed = cycles + 1, 0, phi
         # The last move is shortened so that the walls stop on the final box.
         share = min(1.0, duration / config.time.dt - move)
@@ -183,12 +195,12 @@ def _compact(engine: Engine, config: Config, grain_area: float, target: float, v
         since_mix += 1
         if c.mix_every and -stats.min_gap > MIX_TRIGGER_OVERLAP:
             _move_walls(engine, 0.0, 0.0)
-            if relax_overlaps(engine, config) > MIX_TRIGGER_OVERLAP:
+            if relax_overlaps(engine, config, heartbeat) > MIX_TRIGGER_OVERLAP:
                 raise SimulationError(
                     f"the walls press a jammed packing: overlaps of {-stats.min_gap:.3g} d "
                     f"do not relax with the walls stopped", step=engine.step_count,
                     cause="jammed")
-            energy_change = max(energy_change, _mix(engine, config, rng))
+            energy_change = max(energy_change, _mix(engine, config, rng, heartbeat))
             cycles, triggered, since_mix, phi_mixed = cycles + 1, triggered + 1, 0, phi
         width, height = engine.box_size()
         phi = state["phi"] = grain_area / (width * height)
@@ -202,18 +214,20 @@ def _compact(engine: Engine, config: Config, grain_area: float, target: float, v
         # A last mixing cycle at the target releases the force chains that the walls built:
         # the grains keep their places but no longer press on one another (only the locations
         # are kept, as in the paper).
-        energy_change = max(energy_change, _mix(engine, config, rng))
+        energy_change = max(energy_change, _mix(engine, config, rng, heartbeat))
         cycles += 1
-    remaining_overlap = relax_overlaps(engine, config)
+    remaining_overlap = relax_overlaps(engine, config, heartbeat)
     progress("compaction", n_moves, n_moves, phi=phi, target=target, steps=engine.step_count)
     return dict(compaction_steps=engine.step_count, mixing_cycles=cycles,
                 mixing_cycles_triggered=triggered, mixing_largest_energy_loss=energy_change,
                 compaction_max_overlap=largest_overlap, final_overlap=remaining_overlap)
 
 
-def relax_overlaps(engine: Engine, config: Config) -> float:
+def relax_overlaps(engine: Engine, config: Config,
+                   heartbeat: Callable[[], None] = lambda: None) -> float:
     """Walls still, grains quenched after every step while the overlap relaxation removes what
-    interpenetration is left; return the deepest overlap at the end (0 if none)."""
+    interpenetration is left; return the deepest overlap at the end (0 if none). ``heartbeat``
+    is called after every step (progress)."""
     nb = engine.n_bodies
     overlap = 0.0
     for _ in range(RELAX_STEPS):
@@ -221,6 +235,7 @@ def relax_overlaps(engine: Engine, config: Config) -> float:
         check_step(engine, stats, config.guards, "relaxation")
         engine.v[:nb] = 0.0
         overlap = max(-stats.min_gap, 0.0)
+        heartbeat()
         if overlap <= RELAXED_OVERLAP:
             break
     return overlap
