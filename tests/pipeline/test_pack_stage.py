@@ -62,6 +62,13 @@ def test_compaction_progress_counts_wall_moves(tmp_path):
         assert len({total for _, total, _ in moves}) == 1  # the plan is fixed for a pass
         assert moves[-1][0] == moves[-1][1]  # and ends done
         assert all(0.0 < f["phi"] <= f["target"] + 0.01 for _, _, f in moves)
+    # Mixing and relaxation steps report too, so that a line still moves late in compaction,
+    # when mixing is most of the work: at least one report per mixing step.
+    mixing = sum(1 for phase, _, _, fields in reports if phase == "compaction"
+                 and "mixing" in fields)
+    stats = read_pack(tmp_path / "small" / "pack.h5").attrs
+    assert stats["mixing_cycles"] > 0
+    assert mixing >= stats["mixing_cycles"] * config.compaction.mix_steps
 
 
 def test_compaction_statistics_add_up_over_the_box_adjustments(packed_run):
