@@ -297,6 +297,33 @@ class Engine:
         self.slot_r[: 2 * n] = slot_r
         self.full_pass_due = True
 
+    # The kept contacts (contact.persist) that the next step moves on from, when no full pass
+    # is due: a checkpoint stores them so that a resumed run takes the very same steps.
+    KEPT_CONTACT_FIELDS = ("i", "j", "normal", "point", "gap", "mu", "feature", "slot", "r")
+
+    def kept_contacts(self) -> dict[str, np.ndarray]:
+        """The state of the contacts between steps: their fields (``contact_<name>``), the
+        coordinates of the last full pass and whether the next step runs one."""
+        nc = self.n_contacts
+        state = {f"contact_{name}": getattr(self.contacts, name)[:nc]
+                 for name in self.KEPT_CONTACT_FIELDS}
+        return dict(state, q_narrow=self.q_narrow,
+                    full_pass_due=np.array(self.full_pass_due, dtype=np.bool_))
+
+    def restore_kept_contacts(self, state: dict[str, np.ndarray]) -> None:
+        """Put back what ``kept_contacts`` gave (after the coordinates and ``restore_pairs``,
+        which sized the buffers)."""
+        # A step without a full pass reads the rotations of the last step's end.
+        update_rotations(self.q, self.rot)
+        nc = len(state["contact_i"])
+        for name in self.KEPT_CONTACT_FIELDS:
+            getattr(self.contacts, name)[:nc] = state[f"contact_{name}"]
+        self.n_contacts = nc
+        c = self.contacts
+        group_interactions(nc, c.i, c.j, self.block, c.order, c.start)
+        self.q_narrow[:] = state["q_narrow"]
+        self.full_pass_due = bool(state["full_pass_due"])
+
     def _rebuild_pairs(self) -> None:
         broad = self.broad
         old_key = broad.pair_key.copy()

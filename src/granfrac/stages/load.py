@@ -152,10 +152,8 @@ def all_snapshots(test: Test) -> list[Snapshot]:
 
 
 def _checkpoint(engine: Engine, test: Test) -> dict[str, np.ndarray]:
-    """Everything the next step depends on: state, warm start, broad phase, bookkeeping.
-
-    The next step runs the full narrow phase, as a run resumed from here does."""
-    engine.request_full_pass()
+    """Everything the next step depends on: state, warm start, broad phase, kept contacts,
+    bookkeeping."""
     b = engine.bonds
     broad = engine.broad
     n = broad.n_pairs
@@ -169,7 +167,8 @@ def _checkpoint(engine: Engine, test: Test) -> dict[str, np.ndarray]:
                 reals=np.array([engine.time, test.peak_stress, test.max_residual,
                                 test.wall_time, test.width, test.height, test.top0,
                                 test.kinetic0]),
-                energy=np.array([engine.energy[name] for name in ENERGY_TERMS]))
+                energy=np.array([engine.energy[name] for name in ENERGY_TERMS]),
+                **engine.kept_contacts())
 
 
 def _restore(engine: Engine, checkpoint: dict[str, np.ndarray], test: Test) -> None:
@@ -184,6 +183,8 @@ def _restore(engine: Engine, checkpoint: dict[str, np.ndarray], test: Test) -> N
         engine.restore_pairs(checkpoint["pair_i"], checkpoint["pair_j"], checkpoint["pair_key"],
                              checkpoint["slot_feature"], checkpoint["slot_r"],
                              checkpoint["q_ref"])
+        if "q_narrow" in checkpoint:
+            engine.restore_kept_contacts(checkpoint)
         step, n_broken, sum_iterations, non_converged = (int(x) for x in checkpoint["counters"])
         (engine.time, test.peak_stress, test.max_residual, test.wall_time, test.width,
          test.height, test.top0, test.kinetic0) = (float(x) for x in checkpoint["reals"])
