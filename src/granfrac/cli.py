@@ -10,13 +10,14 @@ from __future__ import annotations
 import importlib
 import importlib.util
 import os
+import signal
 import sys
 from pathlib import Path
 
 import click
 
 from granfrac import __version__
-from granfrac.errors import GranfracError, InputFileError
+from granfrac.errors import GranfracError, InputFileError, Interrupted
 
 # Each command, in the order of the pipeline, and the module whose ``run`` it calls.
 _MODULES = {
@@ -51,15 +52,19 @@ class _Commands(click.Group):
     def invoke(self, ctx: click.Context):
         try:
             return super().invoke(ctx)
+        except Interrupted as err:
+            click.echo(str(err), err=True)
+            ctx.exit(err.exit_code)
         except GranfracError as err:
             if ctx.params.get("debug"):
                 raise
             click.echo(f"error: {err}", err=True)
             ctx.exit(err.exit_code)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as err:
+            # SIGINT, or SIGTERM (stages.interrupt.Terminated), where no stage loop caught it.
             click.echo("interrupted: the files written so far are complete; nothing half-written "
                        "is left", err=True)
-            ctx.exit(130)
+            ctx.exit(128 + getattr(err, "signum", signal.SIGINT))
 
 
 def _available(command: str) -> bool:
@@ -206,9 +211,10 @@ def _stage(command: str):
 def _run(call) -> None:
     """Call a stage with a progress reporter on stderr; print the path it wrote."""
     from granfrac.progress import make_reporter
+    from granfrac.stages.interrupt import terminate_as_interrupt
 
     _show_warnings()
-    with make_reporter(sys.stderr) as progress:
+    with terminate_as_interrupt(), make_reporter(sys.stderr) as progress:
         path = call(progress)
     click.echo(str(path))
 

@@ -95,6 +95,7 @@ class Loading(_Section):
     record_every: int = Field(100, ge=1)
     snapshot_every: int = Field(10000, ge=1)
     checkpoint_every: int = Field(20000, ge=1)
+    checkpoint_minutes: float = Field(5.0, gt=0)
 
 
 class Time(_Section):

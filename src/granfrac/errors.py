@@ -52,3 +52,13 @@ class SimulationError(GranfracError):
         self.cause = cause
         self.reason = message
         super().__init__(message if step is None else f"step {step}: {message}")
+
+
+class Interrupted(GranfracError):
+    """A stage stopped on SIGINT or SIGTERM after writing what lets it continue
+    (stages.interrupt); exit code 128 + the signal number: 130 for SIGINT, 143 for SIGTERM."""
+
+    def __init__(self, message: str, signum: int) -> None:
+        self.signum = signum
+        self.exit_code = 128 + int(signum)
+        super().__init__(message)

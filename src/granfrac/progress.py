@@ -1,9 +1,12 @@
 """Progress of long stages: the callback stages call, and the renderers the command line owns.
 
-A stage reports with ``progress(phase, done, total, **fields)``: ``phase`` names what runs
-(``"deposit"``, ``"compaction"``, ``"load"``), ``done`` and ``total`` measure it in any unit
-(steps, strain; ``total`` None when unknown) and ``fields`` are a few short numbers to show
-(``phi=0.81, iters=42``). A stage prints nothing itself.
+A stage reports with ``progress(phase, done, total, until=None, **fields)``: ``phase`` names
+what runs (``"deposit"``, ``"compaction"``, ``"load"``), ``done`` and ``total`` measure it in any
+unit (steps, strain; ``total`` None when unknown) and ``fields`` are a few short numbers to show
+(``phi=0.81, iters=42``). ``until`` names ``total`` when it is a bound that the phase may stop
+well before (the load's ``max_strain``): the ETA is then shown as what it is, an upper bound,
+``eta <= 1:02:03 (to max_strain)``. A ``steps`` field (the step count) adds the steps per
+second since the phase began. A stage prints nothing itself.
 """
 
 from __future__ import annotations
@@ -15,10 +18,12 @@ from typing import Callable, Protocol, TextIO
 class Progress(Protocol):
     """The signature of a progress callback."""
 
-    def __call__(self, phase: str, done: float, total: float | None, **fields: float) -> None: ...
+    def __call__(self, phase: str, done: float, total: float | None, until: str | None = None,
+                 **fields: float) -> None: ...
 
 
-def null_progress(phase: str, done: float, total: float | None, **fields: float) -> None:
+def null_progress(phase: str, done: float, total: float | None, until: str | None = None,
+                  **fields: float) -> None:
     """A progress callback that shows nothing (library use, tests)."""
 
 
@@ -30,14 +35,15 @@ def make_reporter(stream: TextIO, *, interval: float = 5.0,
     line at most every ``interval`` seconds, plus the last state of each phase.
     """
     if getattr(stream, "isatty", lambda: False)():
-        return _BarReporter(stream)
+        return _BarReporter(stream, clock)
     return _LineReporter(stream, interval, clock)
 
 
 class Reporter:
     """A progress callback with a ``close()``; also a context manager that closes itself."""
 
-    def __call__(self, phase: str, done: float, total: float | None, **fields: float) -> None:
+    def __call__(self, phase: str, done: float, total: float | None, until: str | None = None,
+                 **fields: float) -> None:
         raise NotImplementedError
 
     def close(self) -> None:
@@ -50,22 +56,58 @@ class Reporter:
         self.close()
 
 
+class _PhaseRate:
+    """How fast a phase goes since it began (or resumed): its ``done`` and its steps per
+    second, from the first report of the phase."""
+
+    def __init__(self, now: float, done: float, steps: float | None) -> None:
+        self.start, self.done0, self.steps0 = now, done, steps
+
+    def eta(self, now: float, done: float, total: float | None) -> float | None:
+        """Seconds to ``total`` at the mean rate so far, or None if it cannot be told."""
+        elapsed, gained = now - self.start, done - self.done0
+        if not total or elapsed <= 0 or gained <= 0:
+            return None
+        return elapsed * (total - done) / gained
+
+    def steps_per_second(self, now: float, steps: float | None) -> float | None:
+        elapsed = now - self.start
+        if steps is None or self.steps0 is None or elapsed <= 0:
+            return None
+        return (steps - self.steps0) / elapsed
+
+
+def _eta_text(seconds: float | None, until: str | None) -> str:
+    """``eta 0:01:02``, or ``eta <= 0:01:02 (to max_strain)`` for a bound; "" if unknown."""
+    if seconds is None:
+        return ""
+    if until:
+        return f"eta <= {_duration(seconds)} (to {until})"
+    return f"eta {_duration(seconds)}"
+
+
+def _rate_text(rate: float | None) -> str:
+    return "" if rate is None else f"{rate:.3g} steps/s"
+
+
 class _LineReporter(Reporter):
-    """Plain lines, throttled: ``[load] 1200/5000 24% elapsed 0:01:02 eta 0:03:12 strain=...``."""
+    """Plain lines, throttled: ``[load] 0.0012/0.05 2% elapsed 0:01:02 eta <= 0:49:12 (to
+    max_strain) 320 steps/s strain=...``."""
 
     def __init__(self, stream: TextIO, interval: float, clock: Callable[[], float]) -> None:
         self._stream, self._interval, self._clock = stream, interval, clock
         self._phase: str | None = None
-        self._phase_start = 0.0
+        self._rate = _PhaseRate(0.0, 0.0, None)
         self._last_line: float | None = None
         self._pending: str | None = None  # the latest state, if not yet written
 
-    def __call__(self, phase: str, done: float, total: float | None, **fields: float) -> None:
+    def __call__(self, phase: str, done: float, total: float | None, until: str | None = None,
+                 **fields: float) -> None:
         now = self._clock()
         if phase != self._phase:
             self._write_pending()
-            self._phase, self._phase_start = phase, now
-        self._pending = self._line(phase, done, total, now - self._phase_start, fields)
+            self._phase, self._rate = phase, _PhaseRate(now, done, fields.get("steps"))
+        self._pending = self._line(phase, done, total, until, now, fields)
         if self._last_line is None or now - self._last_line >= self._interval:
             self._write_pending()
             self._last_line = now
@@ -79,41 +121,49 @@ class _LineReporter(Reporter):
             self._stream.flush()
             self._pending = None
 
-    @staticmethod
-    def _line(phase: str, done: float, total: float | None, elapsed: float,
-              fields: dict[str, float]) -> str:
+    def _line(self, phase: str, done: float, total: float | None, until: str | None,
+              now: float, fields: dict[str, float]) -> str:
         parts = [f"[{phase}]"]
         if total:
             parts += [f"{_number(done)}/{_number(total)}", f"{100 * done / total:.0f}%"]
         else:
             parts.append(_number(done))
-        parts.append(f"elapsed {_duration(elapsed)}")
-        if total and done > 0 and elapsed > 0:
-            parts.append(f"eta {_duration(elapsed * (total - done) / done)}")
+        parts.append(f"elapsed {_duration(now - self._rate.start)}")
+        parts.append(_eta_text(self._rate.eta(now, done, total), until))
+        parts.append(_rate_text(self._rate.steps_per_second(now, fields.get("steps"))))
         if fields:
             parts.append(_fields_text(fields))
-        return " ".join(parts)
+        return " ".join(part for part in parts if part)
 
 
 class _BarReporter(Reporter):
-    """A rich progress bar per phase, with percentage, elapsed time, ETA and the fields."""
+    """A rich progress bar per phase, with percentage, elapsed time, ETA (``eta <=`` and the
+    bound's name when ``total`` is a bound), steps per second and the fields."""
 
-    def __init__(self, stream: TextIO) -> None:
+    def __init__(self, stream: TextIO, clock: Callable[[], float]) -> None:
         from rich.console import Console
         from rich.progress import (BarColumn, Progress, TaskProgressColumn, TextColumn,
                                    TimeElapsedColumn, TimeRemainingColumn)
 
         self._bar = Progress(TextColumn("{task.description}"), BarColumn(), TaskProgressColumn(),
-                             TimeElapsedColumn(), TextColumn("eta"), TimeRemainingColumn(),
-                             TextColumn("{task.fields[info]}"), console=Console(file=stream))
-        self._tasks: dict[str, int] = {}
+                             TimeElapsedColumn(), TextColumn("{task.fields[eta]}"),
+                             TimeRemainingColumn(), TextColumn("{task.fields[info]}"),
+                             console=Console(file=stream))
+        self._clock = clock
+        self._tasks: dict[str, tuple[int, _PhaseRate]] = {}
         self._bar.start()
 
-    def __call__(self, phase: str, done: float, total: float | None, **fields: float) -> None:
+    def __call__(self, phase: str, done: float, total: float | None, until: str | None = None,
+                 **fields: float) -> None:
+        now = self._clock()
         if phase not in self._tasks:
-            self._tasks[phase] = self._bar.add_task(phase, total=total, info="")
-        self._bar.update(self._tasks[phase], completed=done, total=total,
-                         info=_fields_text(fields))
+            self._tasks[phase] = (self._bar.add_task(phase, total=total, eta="", info=""),
+                                  _PhaseRate(now, done, fields.get("steps")))
+        task, rate = self._tasks[phase]
+        info = [f"(to {until})" if until else "",
+                _rate_text(rate.steps_per_second(now, fields.get("steps"))), _fields_text(fields)]
+        self._bar.update(task, completed=done, total=total, eta="eta <=" if until else "eta",
+                         info=" ".join(part for part in info if part))
 
     def close(self) -> None:
         self._bar.stop()

@@ -3,7 +3,7 @@
 Layout, besides the common attributes of every granfrac file:
 
 - attrs ``n_particles``, ``sample_width``, ``sample_height`` (initial, between the walls),
-  ``status`` (running | finished | failed), ``stop_reason``, ``steps``, ``wall_time_s``,
+  ``status`` (running | finished | failed | interrupted), ``stop_reason``, ``steps``, ``wall_time_s``,
   ``non_converged_steps``, ``mean_iterations``, ``max_residual``;
 - ``series/<name>``: 1D float64 arrays of equal length, one entry per record; the names of
   SERIES are always there, any other name given to the writer is stored too;
@@ -31,7 +31,7 @@ SERIES = ("step", "time", "strain", "stress_top", "stress_bottom", "broken_fract
           "n_broken", "kinetic_energy", "iterations", "residual", "n_contacts")
 ATTRS = ("n_particles", "sample_width", "sample_height", "status", "stop_reason", "steps",
          "wall_time_s", "non_converged_steps", "mean_iterations", "max_residual")
-STATUSES = ("running", "finished", "failed")
+STATUSES = ("running", "finished", "failed", "interrupted")
 
 _SNAPSHOT_ATTRS = {"step": int, "time": float, "strain": float}
 _SNAPSHOT_DTYPES = {"center": np.float64, "angle": np.float64, "broken": np.bool_,

@@ -40,6 +40,7 @@ from granfrac.config import Config
 from granfrac.errors import SimulationError
 from granfrac.nscd.engine import Engine, step_parameters
 from granfrac.progress import Progress
+from granfrac.stages import interrupt
 from granfrac.stages.deposit import PACK_OVERLAP_RELAXATION
 from granfrac.stages.guards import check_step
 from granfrac.stages.sample import box_size
@@ -165,6 +166,7 @@ def _compact(engine: Engine, config: Config, grain_area: float, target: float, v
     since_mix = 0
     phi = phi_mixed = state["phi"]
     for move in range(n_moves):
+        interrupt.check("compaction", engine.step_count)
         if engine.step_count >= c.max_steps:
             raise SimulationError(
                 f"compaction did not reach compaction.target_solid_fraction = "

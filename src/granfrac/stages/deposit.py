@@ -17,6 +17,7 @@ from granfrac.geometry.polygon import bodies_from_discs
 from granfrac.nscd.engine import Engine, step_parameters
 from granfrac.progress import Progress
 from granfrac.rng import stage_rng
+from granfrac.stages import interrupt
 from granfrac.stages.guards import check_step
 from granfrac.stages.sample import inscribed_area
 from granfrac.state import WALL_TOP, Bodies, Walls, box_walls
@@ -110,6 +111,7 @@ def deposit_discs(radius: np.ndarray, config: Config,
     max_steps = config.deposit.max_steps
     settled_phi = 0.0
     for step in range(1, max_steps + 1):
+        interrupt.check("deposit", engine.step_count)
         stats = engine.step()
         energy = check_step(engine, stats, config.guards, "deposit")
         top = float(np.max(engine.q[: engine.n_bodies, 1] + radius))

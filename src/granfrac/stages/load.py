@@ -13,17 +13,19 @@ differed too much before the peak for the test to be quasi-static (granfrac.curv
 from __future__ import annotations
 
 import logging
+import signal
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
 from granfrac.cohesion.stability import highest_frequency, largest_stable_h_omega
 from granfrac.config import Config, apply_overrides, config_from_yaml_text, differences
 from granfrac.curve import axial_stress, peak_index, quasi_static_warning
-from granfrac.errors import CheckpointError, ConfigError, InputFileError, SimulationError
+from granfrac.errors import (CheckpointError, ConfigError, InputFileError, Interrupted,
+                             SimulationError)
 from granfrac.io.bonds import BondsFile, read_bonds
 from granfrac.io.hdf5 import file_sha256, read_attrs
 from granfrac.io.load import SERIES, LoadFile, Snapshot, read_load, write_load
@@ -32,7 +34,9 @@ from granfrac.nscd.engine import ENERGY_TERMS, Engine, StepStats, step_parameter
 from granfrac.progress import Progress
 from granfrac.stages import bond as bond_stage
 from granfrac.stages.branch import branch_folder, stored_config
+from granfrac.stages.checkpoints import CheckpointClock
 from granfrac.stages.guards import check_step
+from granfrac.stages.interrupt import StopRequest, process_attrs, stop_requests
 from granfrac.stages.sample import box_size
 from granfrac.state import WALL_BOTTOM, WALL_TOP
 
@@ -132,6 +136,28 @@ def energy_closure(terms: dict, kinetic: float, kinetic0: float) -> float:
     return (work - spent) / work
 
 
+def _peak_fields(test: Test, strain: float, stress: float, stop_drop: float) -> dict:
+    """Progress fields a user can judge a run by: the strain and stress, the strain of the peak
+    so far and, past it, the stress as a share of the peak beside the share that stops the
+    test (``loading.stop_drop``)."""
+    fields = dict(strain=strain, stress=stress)
+    if test.peak_snapshot is not None:
+        fields["peak_strain"] = test.peak_snapshot.strain
+        if stress < test.peak_stress:
+            fields.update(of_peak=stress / test.peak_stress, stops_at=stop_drop)
+    return fields
+
+
+def _signal_name(stop: StopRequest) -> str:
+    """``SIGINT`` or ``SIGTERM`` (the stop reason of an interrupted run), "" if none came."""
+    return signal.Signals(stop.signum).name if stop else ""
+
+
+def _interrupted(stop: StopRequest, step: int, strain: float, run_dir: Path) -> Interrupted:
+    return Interrupted(f"interrupted at step {step} (strain {strain:.6g}); continue with "
+                       f"`granfrac load {run_dir} --resume`", stop.signum)
+
+
 def _snapshot(engine: Engine, test: Test) -> Snapshot:
     nb, nc = engine.n_bodies, engine.n_contacts
     return Snapshot(step=engine.step_count, time=engine.time, strain=_strain(engine, test),
@@ -198,7 +224,7 @@ def _write(path: Path, engine: Engine, test: Test, config_yaml: str, seed: int, 
                  wall_time_s=test.wall_time, non_converged_steps=test.non_converged,
                  mean_iterations=test.sum_iterations / max(steps, 1),
                  max_residual=test.max_residual, n_interactions=engine.bonds.n,
-                 overrides=overrides)
+                 overrides=overrides, **process_attrs())
     series = {name: np.array(values) for name, values in test.records.items()}
     write_load(path, series, all_snapshots(test), _checkpoint(engine, test), config_yaml, seed,
                parent, attrs)
@@ -331,12 +357,20 @@ def _first_change(old: Config, new: Config) -> tuple | None:
 
 
 def run(run_dir: Path, progress: Progress, resume: bool = False, out: Path | None = None,
-        overrides: Sequence[str] = ()) -> Path:
+        overrides: Sequence[str] = (), clock: Callable[[], float] = time.monotonic) -> Path:
     """Compress the sample of ``run_dir`` until it fails; write ``load.h5`` beside it or,
     branching the run, in ``out`` (stages.branch), which gets its pack.h5 and bonds.h5.
     ``overrides``: ``--set`` strings of keys of ``config.branch_keys("load")`` (see
-    ``_run_overrides`` for a run that already has a load.h5)."""
-    parent = Path(run_dir)
+    ``_run_overrides`` for a run that already has a load.h5). ``clock`` (seconds) times the
+    checkpoints of ``loading.checkpoint_minutes``. On SIGINT or SIGTERM the step ends, the
+    checkpoint is written with status ``interrupted`` and ``Interrupted`` is raised
+    (stages.interrupt)."""
+    with stop_requests() as stop:
+        return _load(Path(run_dir), progress, resume, out, overrides, clock, stop)
+
+
+def _load(parent: Path, progress: Progress, resume: bool, out: Path | None,
+          overrides: Sequence[str], clock: Callable[[], float], stop: StopRequest) -> Path:
     overrides = _run_overrides(parent, (out or parent) / "load.h5", overrides, resume)
     run_dir = branch_folder(parent, out, [name for name in ("pack.h5", "bonds.h5")
                                           if (parent / name).exists()])
@@ -356,6 +390,7 @@ def run(run_dir: Path, progress: Progress, resume: bool = False, out: Path | Non
     drive_walls(engine, loading.velocity)
     max_steps = int(np.ceil(loading.max_strain * height / (loading.velocity * config.time.dt)))
     started = time.perf_counter() - test.wall_time
+    checkpoints = CheckpointClock(loading.checkpoint_minutes, clock)
     stats = None
     stop_reason = "max_strain"
     # The file on disk is this run's once it has written (or resumed from) a checkpoint.
@@ -373,18 +408,23 @@ def run(run_dir: Path, progress: Progress, resume: bool = False, out: Path | Non
                 if stress > test.peak_stress:
                     test.peak_stress = stress
                     test.peak_snapshot = _snapshot(engine, test)
-                progress("load", strain, loading.max_strain, strain=strain, stress=stress,
+                progress("load", strain, loading.max_strain, until="max_strain", steps=step,
+                         **_peak_fields(test, strain, stress, loading.stop_drop),
                          broken=engine.n_broken, iters=stats.iterations)
                 if engine.n_broken and stress < loading.stop_drop * test.peak_stress:
                     stop_reason = "stress_drop"
                     break
             if step % loading.snapshot_every == 0:
                 test.snapshots.append(_snapshot(engine, test))
-            if step % loading.checkpoint_every == 0:
+            if step % loading.checkpoint_every == 0 or checkpoints.due() or stop:
                 test.wall_time = time.perf_counter() - started
                 _write(path, engine, test, config.to_yaml(), bonded.seed, bonds_path,
-                       "running", "", scene.overrides)
+                       "interrupted" if stop else "running", _signal_name(stop),
+                       scene.overrides)
                 ours = True
+                checkpoints.written()
+                if stop:
+                    raise _interrupted(stop, step, _strain(engine, test), run_dir)
     except SimulationError as err:
         if ours:
             mark_failed(path, bonds_path, err)

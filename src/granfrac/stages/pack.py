@@ -16,12 +16,14 @@ from pathlib import Path
 import numpy as np
 
 from granfrac.config import Config
+from granfrac.errors import Interrupted
 from granfrac.io.pack import write_pack
 from granfrac.progress import Progress
 from granfrac.rng import stage_rng
 from granfrac.state import Bodies, Walls
 from granfrac.stages.compaction import compact, final_box
 from granfrac.stages.deposit import deposit_discs
+from granfrac.stages.interrupt import Stopped, stop_requests
 from granfrac.stages.sample import (discs_to_polygons, rescale_to_units, smooth_at_walls,
                                     solid_fraction)
 
@@ -64,8 +66,23 @@ def compact_and_smooth(bodies: Bodies, walls: Walls, config: Config, progress: P
 
 
 def run(config: Config, run_dir: Path, progress: Progress) -> Path:
-    """Build the packing of ``config`` and write ``run_dir/pack.h5``; return its path."""
-    run_dir = Path(run_dir)
+    """Build the packing of ``config`` and write ``run_dir/pack.h5``; return its path.
+
+    On SIGINT or SIGTERM the deposit or compaction ends its step and ``Interrupted`` is raised:
+    the pack stage keeps no checkpoint, so pack.h5 is not written and the stage, run again,
+    starts from its first phase (stages.interrupt).
+    """
+    with stop_requests() as stop:
+        try:
+            return _pack(config, Path(run_dir), progress)
+        except Stopped as stopped:
+            raise Interrupted(f"interrupted at step {stopped.step} of the {stopped.phase}; "
+                              f"{Path(run_dir) / 'pack.h5'} is not written (the pack stage "
+                              f"keeps no checkpoint): run the same `granfrac pack` again, it "
+                              f"starts from the deposit", stop.signum) from None
+
+
+def _pack(config: Config, run_dir: Path, progress: Progress) -> Path:
     run_dir.mkdir(parents=True, exist_ok=True)
     seed = config.seed
     radius = 0.5 * stage_rng(seed, "pack", "diameters").uniform(

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from granfrac.config import Config
+from granfrac.errors import Interrupted
 from granfrac.progress import Progress
 
 
@@ -15,5 +16,8 @@ def run(config: Config, run_dir: Path, progress: Progress) -> Path:
 
     pack.run(config, run_dir, progress)
     bond.run(run_dir, progress)
-    load.run(run_dir, progress)
+    try:
+        load.run(run_dir, progress)
+    except Interrupted as err:
+        raise Interrupted(f"{err}, then `granfrac report {run_dir}`", err.signum) from None
     return report.run(run_dir, progress)
