@@ -15,15 +15,12 @@ import argparse
 import time
 from pathlib import Path
 
-import numpy as np
-
 import granfrac.nscd.engine as engine_module
 from granfrac.config import Config
-from granfrac.geometry.polygon import bodies_from_shapes
 from granfrac.nscd.engine import Engine, StepParameters
 from granfrac.progress import null_progress
 from granfrac.stages import pack
-from granfrac.state import box_walls
+from granfrac.stages.sample import tiled
 from timing import timed_kernels
 
 CACHE = Path(__file__).resolve().parent / "out" / "pile1000" / "pack.h5"
@@ -35,25 +32,6 @@ def base_pile() -> "pack.Bodies":
         pack.run(config, CACHE.parent, null_progress)
     from granfrac.io.pack import read_pack
     return read_pack(CACHE)
-
-
-def tiled(stored, n_x: int, n_y: int):
-    """The packed block repeated n_x × n_y times, as bodies and a box of walls around them."""
-    b = stored.bodies
-    walls = stored.walls
-    width = walls.point[3, 0] - walls.point[2, 0]
-    height = walls.point[1, 1] - walls.point[0, 1]
-    origin = np.array([walls.point[2, 0], walls.point[0, 1]])
-    shapes, centres, angles = [], [], []
-    for ix in range(n_x):
-        for iy in range(n_y):
-            shift = np.array([ix * width, iy * height]) - origin
-            for i in range(b.n):
-                shapes.append(b.polygon(i))
-                centres.append(b.center[i] + shift)
-                angles.append(b.angle[i])
-    bodies = bodies_from_shapes(shapes, np.array(centres), np.array(angles))
-    return bodies, box_walls(0.0, n_x * width, 0.0, n_y * height)
 
 
 def measure(bodies, walls, steps: int, settle: int) -> dict:
@@ -88,7 +66,7 @@ def main() -> None:
     print(f"{'N':>6} {'ms/step':>8} {'detect':>7} {'solve':>7} {'sweeps':>7} {'contacts':>9} "
           f"{'ns/update':>9} {'rebuilds':>8}")
     for n in args.sizes:
-        bodies, walls = tiled(stored, *tiles[n])
+        bodies, walls = tiled(stored.bodies, stored.walls, *tiles[n])
         r = measure(bodies, walls, args.steps, args.settle)
         print(f"{r['n']:>6} {r['ms_step']:>8.2f} {r['ms_detect']:>7.2f} {r['ms_solve']:>7.2f} "
               f"{r['sweeps']:>7.1f} {r['contacts']:>9} {r['ns_update']:>9.1f} {r['rebuilds']:>8}")

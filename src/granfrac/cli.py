@@ -28,6 +28,7 @@ _MODULES = {
     "run": "granfrac.stages.pipeline",
     "sweep": "granfrac.sweep",
     "export": "granfrac.export",
+    "status": "granfrac.status",
 }
 
 RUNS = Path("runs")
@@ -106,17 +107,25 @@ _branch_option = click.option("--out", type=click.Path(file_okay=False, path_typ
                                    "of) the files it needs; RUN_DIR is left as it is.")
 
 
+_dry_run_option = click.option("--dry-run", is_flag=True,
+                               help="Print the estimate of memory and time per step, and stop.")
+
+
 @cli.command()
 @_config_argument
 @_out_option
 @_set_option
-def pack(config: Path, out: Path | None, overrides: tuple[str, ...]) -> None:
+@_dry_run_option
+def pack(config: Path, out: Path | None, overrides: tuple[str, ...], dry_run: bool) -> None:
     """Pack grains: CONFIG.yaml -> RUN_DIR/pack.h5.
 
     Deposit discs under gravity, turn them into polygons, compact them to the target solid
     fraction, smooth the top and bottom faces and rescale to unit mean diameter and mass.
+    Refused (exit 2) if the packing needs more memory than the machine has.
     """
     cfg = _load_config(config, overrides)
+    if _size_up(lambda r: r.estimate_config(cfg), ("pack",), dry_run):
+        return
     _run(lambda progress: _stage("pack").run(cfg, out or RUNS / cfg.name, progress))
 
 
@@ -152,6 +161,7 @@ def load(run_dir: Path | None, resume: bool, out: Path | None,
     --resume: branch with --out instead.
     """
     run_dir = _pick_run_dir(run_dir)
+    _size_up(lambda r: r.estimate_run_dir(run_dir, overrides), ("load",), False)
     _run(lambda progress: _stage("load").run(run_dir, progress, resume=resume, out=out,
                                              overrides=overrides))
 
@@ -168,9 +178,15 @@ def report(run_dir: Path | None) -> None:
 @_config_argument
 @_out_option
 @_set_option
-def run(config: Path, out: Path | None, overrides: tuple[str, ...]) -> None:
-    """pack, bond, load and report in one go: CONFIG.yaml -> RUN_DIR/."""
+@_dry_run_option
+def run(config: Path, out: Path | None, overrides: tuple[str, ...], dry_run: bool) -> None:
+    """pack, bond, load and report in one go: CONFIG.yaml -> RUN_DIR/.
+
+    Refused (exit 2) if a stage needs more memory than the machine has.
+    """
     cfg = _load_config(config, overrides)
+    if _size_up(lambda r: r.estimate_config(cfg), ("pack", "load"), dry_run):
+        return
     _run(lambda progress: _stage("run").run(cfg, out or RUNS / cfg.name, progress))
 
 
@@ -196,6 +212,35 @@ def export(run_dir: Path | None, fmt: str) -> None:
     """Write the snapshots of a run as files for ParaView."""
     run_dir = _pick_run_dir(run_dir)
     _run(lambda progress: _stage("export").run(run_dir, fmt, progress))
+
+
+@cli.command()
+@_run_dir_argument
+@click.option("--json", "as_json", is_flag=True, help="Print JSON, for scripts.")
+def status(run_dir: Path | None, as_json: bool) -> None:
+    """Where a run stands: the stages done, the load's status (running, finished, failed,
+    interrupted, or stopped when its process was killed), steps, strain, peak so far, last
+    checkpoint and its age, the config keys that differ from the defaults."""
+    run_dir = _pick_run_dir(run_dir)
+    click.echo(_stage("status").run(run_dir, as_json))
+
+
+def _size_up(estimate, stages: tuple[str, ...], dry_run: bool) -> bool:
+    """Print the estimates of granfrac.resources (``estimate(resources)``: a list), on stdout
+    for a dry run, on stderr before work; ConfigError (exit 2) if one of ``stages`` needs more
+    memory than the machine has. Returns ``dry_run``. Unreadable run files are left to the
+    stage, which names them."""
+    from granfrac import resources
+
+    try:
+        estimates = estimate(resources)
+    except InputFileError:
+        return dry_run
+    machine = resources.machine_memory()
+    for item in estimates:
+        click.echo(f"estimate, {item.line(machine)}", err=not dry_run)
+    resources.check([item for item in estimates if item.stage in stages], machine)
+    return dry_run
 
 
 def _load_config(path: Path, overrides: tuple[str, ...]):

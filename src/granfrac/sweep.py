@@ -44,6 +44,7 @@ import yaml
 from pydantic import (BaseModel, ConfigDict, Field, ValidationError, field_validator,
                       model_validator)
 
+from granfrac import resources
 from granfrac.config import STAGE_KEYS, Config, branch_keys, differences, load_config
 from granfrac.errors import ConfigError, GranfracError, InputFileError, SimulationError
 from granfrac.io.load import read_load
@@ -159,6 +160,8 @@ def run(
     spec = load_sweep(sweep_path)
     out = Path(spec.out if spec.out is not None else Path("runs") / spec.name).resolve()
     runs = plan_runs(spec, sweep_path, out)
+    resources.check([item for planned in runs
+                     for item in resources.estimate_config(planned.config)])
 
     pending = []
     for planned in runs:
@@ -194,16 +197,35 @@ def make_packing(config: Config, pack_dir: Path) -> Path:
 def run_from_packing(config: Config, run_dir: Path, pack_dir: Path) -> Path:
     """The default runner: bond, load and report, without progress display, the run branched
     from the packing of ``pack_dir`` with the keys where ``config`` differs from the packing's
-    config as ``--set`` overrides (they are recorded in its bonds.h5)."""
+    config as ``--set`` overrides (they are recorded in its bonds.h5). A run stopped mid-load
+    (a load.h5 with status running or interrupted: the sweep was stopped, or its worker
+    killed) continues from its last checkpoint."""
     from granfrac import report
     from granfrac.stages import bond, load
 
-    packed = stored_config(Path(pack_dir) / "pack.h5", "pack")
-    overrides = [f"{key}={_text(value)}"
-                 for key, (_, value) in differences(packed, config).items()]
-    bond.run(Path(pack_dir), null_progress, out=Path(run_dir), overrides=overrides)
-    load.run(Path(run_dir), null_progress)
-    return report.run(Path(run_dir), null_progress)
+    run_dir = Path(run_dir)
+    resume = _stopped_mid_load(run_dir / "load.h5")
+    if not resume:
+        packed = stored_config(Path(pack_dir) / "pack.h5", "pack")
+        overrides = [f"{key}={_text(value)}"
+                     for key, (_, value) in differences(packed, config).items()]
+        bond.run(Path(pack_dir), null_progress, out=run_dir, overrides=overrides)
+    load.run(run_dir, null_progress, resume=resume)
+    return report.run(run_dir, null_progress)
+
+
+def _stopped_mid_load(path: Path) -> bool:
+    """True if ``path`` is a readable load.h5 of a run that stopped before its end and holds
+    a checkpoint to resume from."""
+    from granfrac.io.load import read_load_head
+
+    if not path.is_file():
+        return False
+    try:
+        head = read_load_head(path)
+    except InputFileError:  # a damaged file: the run starts again
+        return False
+    return head.attrs["status"] in ("running", "interrupted") and head.checkpoint_step is not None
 
 
 def load_sweep(path: Path) -> SweepSpec:

@@ -3,8 +3,9 @@
 Layout, besides the common attributes of every granfrac file:
 
 - attrs ``n_particles``, ``sample_width``, ``sample_height`` (initial, between the walls),
-  ``status`` (running | finished | failed | interrupted), ``stop_reason``, ``steps``, ``wall_time_s``,
-  ``non_converged_steps``, ``mean_iterations``, ``max_residual``;
+  ``status`` (running | finished | failed | interrupted), ``stop_reason``, ``steps``,
+  ``wall_time_s``, ``non_converged_steps``, ``mean_iterations``, ``max_residual``, and ``pid``
+  and ``host`` of the process that wrote it;
 - ``series/<name>``: 1D float64 arrays of equal length, one entry per record; the names of
   SERIES are always there, any other name given to the writer is stored too;
 - ``snapshots/<k>`` (k = 00000, 00001, ... in time order): attrs ``step``, ``time``,
@@ -129,6 +130,31 @@ def read_load(path: str | Path) -> LoadFile:
     return LoadFile(series=series, snapshots=snapshots, checkpoint=checkpoint, attrs=attrs,
                     config_yaml=header.config_yaml, seed=int(header.seed),
                     checkpoint_step=checkpoint_step)
+
+
+@dataclass
+class LoadHead:
+    """What a load.h5 says of its run without its snapshots and checkpoint arrays (quick to
+    read on a large run): its attributes, series, config, the time it was written (``created``)
+    and its checkpoint's step (None if it holds none)."""
+
+    attrs: dict
+    series: dict[str, np.ndarray]
+    config_yaml: str
+    created: str
+    checkpoint_step: int | None
+
+
+def read_load_head(path: str | Path) -> LoadHead:
+    """Read the head of a load.h5 (``LoadHead``); a missing part raises InputFileError."""
+    path = Path(path)
+    with read_stage(path, STAGE) as h5:
+        header = read_header(h5)
+        attrs = stage_attrs(h5)
+        series = _read_series(require(h5, "series"), path)
+        step = int(require_attr(h5["checkpoint"], "step")) if "checkpoint" in h5 else None
+    return LoadHead(attrs=attrs, series=series, config_yaml=header.config_yaml,
+                    created=header.created, checkpoint_step=step)
 
 
 def _check(series: dict[str, np.ndarray], attrs: dict) -> None:

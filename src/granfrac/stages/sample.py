@@ -8,7 +8,8 @@ import shapely
 from granfrac.config import Particles, Smoothing
 from granfrac.geometry.clip import clip_to_band
 from granfrac.geometry.polygon import bodies_from_shapes, polygon_properties, regular_polygon
-from granfrac.state import DISC, WALL_BOTTOM, WALL_LEFT, WALL_RIGHT, WALL_TOP, Bodies, Walls
+from granfrac.state import (DISC, WALL_BOTTOM, WALL_LEFT, WALL_RIGHT, WALL_TOP, Bodies, Walls,
+                            box_walls)
 
 # A vertex lies on a wall when it is this close to it (relative to d): the clipped faces are
 # set exactly on the cut line, so this only absorbs round-off.
@@ -167,3 +168,19 @@ def rescale_to_units(bodies: Bodies, walls: Walls) -> tuple[Bodies, Walls]:
     scaled_walls.point *= scale
     scaled_walls.velocity *= scale
     return out, scaled_walls
+
+
+def tiled(bodies: Bodies, walls: Walls, n_x: int, n_y: int) -> tuple[Bodies, Walls]:
+    """A packed sample repeated ``n_x`` × ``n_y`` times side by side and on top of itself, as
+    bodies at rest and a box of four walls around them (larger scenes for benchmarks: the
+    tiles' faces against one another are those that lay against the walls)."""
+    width, height = box_size(walls)
+    origin = np.array([walls.point[WALL_LEFT, 0], walls.point[WALL_BOTTOM, 1]])
+    shifts = [np.array([ix * width, iy * height]) - origin
+              for ix in range(n_x) for iy in range(n_y)]
+    shapes = [bodies.radius_eq[i] if bodies.kind[i] == DISC else bodies.polygon(i)
+              for i in range(bodies.n)] * len(shifts)
+    centres = np.vstack([bodies.center + shift for shift in shifts])
+    density = float(bodies.mass[0] / (np.pi * bodies.radius_eq[0]**2))  # area = π r_eq²
+    tiles = bodies_from_shapes(shapes, centres, np.tile(bodies.angle, len(shifts)), density)
+    return tiles, box_walls(0.0, n_x * width, 0.0, n_y * height)

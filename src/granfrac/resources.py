@@ -1,0 +1,164 @@
+"""Resources before work: the memory and the time per step that a scene needs, from measured
+per-grain costs, and the refusal of a scene larger than the machine.
+
+Peak memory of a stage = its base (the interpreter, numpy, Numba and the compiled kernels,
+h5py) + a cost per grain (the engine's arrays: bodies, the Verlet pairs and their contact
+slots, the bonds and their solver buffers; the stage's own copies) + for load the snapshots it
+holds until the end (one every ``loading.snapshot_every`` steps, each its positions, bond states
+and contacts). Time per step = a cost per grain and step. The constants below were measured
+with ``bench/memory.py`` on the project's machine (docs/performance.md, "Memory and the
+estimate"): peak resident memory of ``granfrac pack`` and ``granfrac load`` subprocesses on
+one thread at several sizes, fitted by a line.
+
+Nothing here imports Numba or h5py at module level: a dry run answers at once.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+from granfrac.config import Config
+from granfrac.errors import ConfigError
+
+MB = 1024.0**2
+
+# bench/memory.py: peak RSS = base + per grain × N, fitted over 400 to 77 000 grains (load) and
+# 400 to 26 000 grains (pack).
+PACK_BASE = 260 * MB
+PACK_PER_GRAIN = 3.0e3
+LOAD_BASE = 270 * MB
+LOAD_PER_GRAIN = 9.0e3
+# One snapshot: centre, angle (24 B), ~6 bond states (6 B) and ~3.3 contacts (40 B each) per
+# grain, as io.load.Snapshot holds them.
+SNAPSHOT_PER_GRAIN = 24 + 6 + 3.3 * 40
+# Wall time per grain and step on one thread (µs): load, its mean over a test (the start of the
+# test costs about three times as much, the linear branch less); pack, over deposit and
+# compaction.
+LOAD_US_PER_GRAIN_STEP = 5.0
+PACK_US_PER_GRAIN_STEP = 5.0
+# Steps of the pack stage at 5000 grains (the paper's config: deposit 2600, compaction 13 099
+# with its mixing cycles); both grow as the box side, sqrt(N).
+PACK_STEPS_5000 = 2600 + 13099
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """What one stage of a scene needs. ``steps`` is an upper bound for load (to
+    ``loading.max_strain``), an order of magnitude for pack."""
+
+    stage: str
+    n_grains: int
+    memory: float  # bytes, peak
+    ms_per_step: float  # one thread
+    steps: int
+
+    def line(self, machine: float) -> str:
+        bound = "at most" if self.stage == "load" else "about"
+        hours = self.steps * self.ms_per_step / 3.6e6
+        return (f"{self.stage}: {self.n_grains} grains, peak memory about "
+                f"{_size(self.memory)} (machine {_size(machine)}), about "
+                f"{self.ms_per_step:.3g} ms per step on one thread, {bound} {self.steps} steps "
+                f"({bound} {_hours(hours)})")
+
+
+def sample_height(config: Config, n_grains: int) -> float:
+    """Height of the packed sample (in d): grains of unit mean equivalent diameter, whose
+    diameters are uniform in [1-a, 1+a] (so E[d²] = 1 + a²/3), at the target solid fraction
+    φ and aspect ratio α: H = α sqrt(A / (φ α)), A = N π (1 + a²/3) / 4."""
+    area = n_grains * math.pi * (1.0 + config.particles.size_ratio**2 / 3.0) / 4.0
+    aspect = config.box.aspect_ratio
+    return aspect * math.sqrt(area / (config.compaction.target_solid_fraction * aspect))
+
+
+def estimate_pack(config: Config) -> Estimate:
+    n = config.particles.n
+    steps = int(PACK_STEPS_5000 * math.sqrt(n / 5000.0))
+    return Estimate("pack", n, PACK_BASE + PACK_PER_GRAIN * n,
+                    PACK_US_PER_GRAIN_STEP * n * 1e-3, steps)
+
+
+def estimate_load(config: Config, n_grains: int, height: float) -> Estimate:
+    """The load of ``n_grains`` in a sample of ``height``: steps to ``loading.max_strain``
+    (the load stage's bound), snapshots held until the end."""
+    loading = config.loading
+    steps = math.ceil(loading.max_strain * height / (loading.velocity * config.time.dt))
+    snapshots = steps // loading.snapshot_every + 2  # and the peak's and the last
+    memory = LOAD_BASE + n_grains * (LOAD_PER_GRAIN + SNAPSHOT_PER_GRAIN * snapshots)
+    return Estimate("load", n_grains, memory, LOAD_US_PER_GRAIN_STEP * n_grains * 1e-3, steps)
+
+
+def estimate_config(config: Config, stages: Sequence[str] = ("pack", "load")) -> list[Estimate]:
+    """The estimates of the stages of a run of ``config`` not yet packed."""
+    n = config.particles.n
+    found = {"pack": lambda: estimate_pack(config),
+             "load": lambda: estimate_load(config, n, sample_height(config, n))}
+    return [found[stage]() for stage in stages]
+
+
+def estimate_run_dir(run_dir: Path, overrides: Sequence[str] = ()) -> list[Estimate]:
+    """The load estimate of a packed run: its grains and height from pack.h5, its config from
+    bonds.h5 (pack.h5 before bonding) with the load's ``--set`` overrides."""
+    from granfrac.config import apply_overrides
+    from granfrac.io.pack import read_pack
+    from granfrac.stages.branch import stored_config
+    from granfrac.stages.sample import box_size
+
+    bonds = run_dir / "bonds.h5"
+    config = (stored_config(bonds, "bond") if bonds.exists()
+              else stored_config(run_dir / "pack.h5", "pack"))
+    packed = read_pack(run_dir / "pack.h5")
+    config = apply_overrides(config, overrides, "load")
+    return [estimate_load(config, packed.bodies.n, box_size(packed.walls)[1])]
+
+
+def machine_memory() -> float:
+    """Physical memory of the machine, in bytes."""
+    return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+
+
+def check(estimates: Sequence[Estimate], machine: float | None = None) -> None:
+    """ConfigError (exit 2) with the numbers if a stage needs more memory than the machine
+    has."""
+    machine = machine_memory() if machine is None else machine
+    for estimate in estimates:
+        if estimate.memory > machine:
+            per_grain = (estimate.memory - (PACK_BASE if estimate.stage == "pack"
+                                            else LOAD_BASE)) / estimate.n_grains
+            raise ConfigError(
+                f"particles.n = {estimate.n_grains}: the {estimate.stage} stage needs about "
+                f"{_size(estimate.memory)} of memory ({_size(per_grain)} per grain), more than "
+                f"this machine's {_size(machine)}; at most about "
+                f"{_largest(estimate, machine)} grains fit")
+
+
+def _largest(estimate: Estimate, machine: float) -> int:
+    """The grain count at which the estimate meets ``machine`` (its memory is affine in N)."""
+    base = PACK_BASE if estimate.stage == "pack" else LOAD_BASE
+    return int((machine - base) * estimate.n_grains / (estimate.memory - base))
+
+
+def peak_memory(argv: Sequence[str], env: dict | None = None,
+                log: Path | None = None) -> tuple[int, float]:
+    """Run ``argv`` as a child process; return (its exit code, its peak resident memory in
+    bytes, from the kernel's rusage of that child). Its output goes to ``log`` (or nowhere)."""
+    with open(log or os.devnull, "w") as out:
+        child = subprocess.Popen(list(argv), stdout=out, stderr=subprocess.STDOUT, env=env)
+        _, status, usage = os.wait4(child.pid, 0)
+    child.returncode = os.waitstatus_to_exitcode(status)
+    return child.returncode, usage.ru_maxrss * 1024.0  # kB on Linux
+
+
+def _size(n_bytes: float) -> str:
+    for unit, scale in (("TB", 1024.0**4), ("GB", 1024.0**3), ("MB", MB)):
+        if n_bytes >= scale:
+            return f"{n_bytes / scale:.3g} {unit}"
+    return f"{n_bytes / 1024.0:.3g} kB"
+
+
+def _hours(hours: float) -> str:
+    return f"{hours * 60:.3g} min" if hours < 1 else f"{hours:.3g} h"
