@@ -325,3 +325,34 @@ def test_on_a_terminal_progress_is_a_bar():
         progress("load", 3, 4, strain=1.5e-3)
     text = stream.getvalue()
     assert "load" in text and "75%" in text and "strain=0.0015" in text
+
+
+def test_a_bounded_eta_says_so_and_steps_per_second_follow_the_phase():
+    """A phase resumed at 40% of its bound: the ETA is from the rate since it began (not from
+    zero), shown as an upper bound with the bound's name, and the steps per second are those
+    of this phase."""
+    stream, clock = io.StringIO(), _Clock()
+    with make_reporter(stream, interval=5.0, clock=clock) as progress:
+        progress("load", 0.02, 0.05, until="max_strain", steps=40000)
+        clock.now = 10.0
+        progress("load", 0.025, 0.05, until="max_strain", steps=50000)
+    last = stream.getvalue().splitlines()[-1]
+    # 0.005 of strain in 10 s: 0.025 left takes 50 s; 10 000 steps in 10 s.
+    assert "eta <= 0:00:50 (to max_strain)" in last
+    assert "1000 steps/s" in last
+
+
+def test_signals_in_a_stop_block_are_counted_and_raised_at_its_end():
+    import signal
+
+    from granfrac.stages.interrupt import Terminated, stop_requests
+
+    with pytest.raises(KeyboardInterrupt):
+        with stop_requests() as stop:
+            os.kill(os.getpid(), signal.SIGINT)
+            os.kill(os.getpid(), signal.SIGINT)
+            assert stop.signum == signal.SIGINT and stop.count == 2
+    with pytest.raises(Terminated):
+        with stop_requests():
+            os.kill(os.getpid(), signal.SIGTERM)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

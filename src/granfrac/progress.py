@@ -87,7 +87,9 @@ def _eta_text(seconds: float | None, until: str | None) -> str:
 
 
 def _rate_text(rate: float | None) -> str:
-    return "" if rate is None else f"{rate:.3g} steps/s"
+    if rate is None:
+        return ""
+    return f"{rate:.0f} steps/s" if rate >= 10 else f"{rate:.2g} steps/s"
 
 
 class _LineReporter(Reporter):

@@ -2,7 +2,7 @@
 per-grain costs, and the refusal of a scene larger than the machine.
 
 Peak memory of a stage = its base (the interpreter, numpy, Numba and the compiled kernels,
-h5py) + a cost per grain (the engine's arrays: bodies, the Verlet pairs and their contact
+h5py; pack has a higher peak while it starts) + a cost per grain (the engine's arrays: bodies, the Verlet pairs and their contact
 slots, the bonds and their solver buffers; the stage's own copies) + for load the snapshots it
 holds until the end (one every ``loading.snapshot_every`` steps, each its positions, bond states
 and contacts). Time per step = a cost per grain and step. The constants below were measured
@@ -27,12 +27,15 @@ from granfrac.errors import ConfigError
 
 MB = 1024.0**2
 
-# bench/memory.py: peak RSS = base + per grain × N, fitted over 400 to 77 000 grains (load) and
-# 400 to 26 000 grains (pack).
-PACK_BASE = 260 * MB
-PACK_PER_GRAIN = 3.0e3
-LOAD_BASE = 270 * MB
-LOAD_PER_GRAIN = 9.0e3
+# bench/memory.py, one thread: load's peak RSS grew from 204 MB at 400 grains to 310 MB at
+# 25 600 and 528 MB at 78 400 (4.1 kB per grain, 0.3 kB of it the two snapshots held). pack's
+# stayed at 267 MB from 400 to 25 600 grains (a peak while it starts, above what its arrays
+# add) and reached 334 MB at 102 400: max(PACK_START, PACK_BASE + PACK_PER_GRAIN × N).
+LOAD_BASE = 200 * MB
+LOAD_PER_GRAIN = 3.8e3
+PACK_START = 267 * MB
+PACK_BASE = 200 * MB
+PACK_PER_GRAIN = 1.3e3
 # One snapshot: centre, angle (24 B), ~6 bond states (6 B) and ~3.3 contacts (40 B each) per
 # grain, as io.load.Snapshot holds them.
 SNAPSHOT_PER_GRAIN = 24 + 6 + 3.3 * 40
@@ -48,20 +51,25 @@ PACK_STEPS_5000 = 2600 + 13099
 
 @dataclass(frozen=True)
 class Estimate:
-    """What one stage of a scene needs. ``steps`` is an upper bound for load (to
-    ``loading.max_strain``), an order of magnitude for pack."""
+    """What one stage of a scene needs. ``memory``: the peak without the snapshots that load
+    gathers as it goes; ``memory_max``: with all of them to ``loading.max_strain`` (an upper
+    bound: a test stops at its stress drop, usually well before). ``steps``: an upper bound
+    for load (to ``loading.max_strain``), an order of magnitude for pack."""
 
     stage: str
     n_grains: int
-    memory: float  # bytes, peak
-    ms_per_step: float  # one thread
+    memory: float  # bytes
+    memory_max: float  # bytes
+    ms_per_step: float  # one thread, mean over the stage
     steps: int
 
     def line(self, machine: float) -> str:
         bound = "at most" if self.stage == "load" else "about"
         hours = self.steps * self.ms_per_step / 3.6e6
+        upto = (f", up to {_size(self.memory_max)} with its snapshots by max_strain"
+                if self.memory_max > self.memory else "")
         return (f"{self.stage}: {self.n_grains} grains, peak memory about "
-                f"{_size(self.memory)} (machine {_size(machine)}), about "
+                f"{_size(self.memory)}{upto} (machine {_size(machine)}), about "
                 f"{self.ms_per_step:.3g} ms per step on one thread, {bound} {self.steps} steps "
                 f"({bound} {_hours(hours)})")
 
@@ -78,18 +86,19 @@ def sample_height(config: Config, n_grains: int) -> float:
 def estimate_pack(config: Config) -> Estimate:
     n = config.particles.n
     steps = int(PACK_STEPS_5000 * math.sqrt(n / 5000.0))
-    return Estimate("pack", n, PACK_BASE + PACK_PER_GRAIN * n,
-                    PACK_US_PER_GRAIN_STEP * n * 1e-3, steps)
+    memory = max(PACK_START, PACK_BASE + PACK_PER_GRAIN * n)
+    return Estimate("pack", n, memory, memory, PACK_US_PER_GRAIN_STEP * n * 1e-3, steps)
 
 
 def estimate_load(config: Config, n_grains: int, height: float) -> Estimate:
     """The load of ``n_grains`` in a sample of ``height``: steps to ``loading.max_strain``
-    (the load stage's bound), snapshots held until the end."""
+    (the load stage's bound), and the snapshots held until then."""
     loading = config.loading
     steps = math.ceil(loading.max_strain * height / (loading.velocity * config.time.dt))
     snapshots = steps // loading.snapshot_every + 2  # and the peak's and the last
-    memory = LOAD_BASE + n_grains * (LOAD_PER_GRAIN + SNAPSHOT_PER_GRAIN * snapshots)
-    return Estimate("load", n_grains, memory, LOAD_US_PER_GRAIN_STEP * n_grains * 1e-3, steps)
+    memory = LOAD_BASE + n_grains * LOAD_PER_GRAIN
+    return Estimate("load", n_grains, memory, memory + n_grains * SNAPSHOT_PER_GRAIN * snapshots,
+                    LOAD_US_PER_GRAIN_STEP * n_grains * 1e-3, steps)
 
 
 def estimate_config(config: Config, stages: Sequence[str] = ("pack", "load")) -> list[Estimate]:
@@ -123,23 +132,21 @@ def machine_memory() -> float:
 
 def check(estimates: Sequence[Estimate], machine: float | None = None) -> None:
     """ConfigError (exit 2) with the numbers if a stage needs more memory than the machine
-    has."""
+    has from its start (``memory``; the snapshots gathered later are an upper bound that the
+    estimate's line shows)."""
     machine = machine_memory() if machine is None else machine
     for estimate in estimates:
         if estimate.memory > machine:
-            per_grain = (estimate.memory - (PACK_BASE if estimate.stage == "pack"
-                                            else LOAD_BASE)) / estimate.n_grains
+            base, per_grain = _AFFINE[estimate.stage]
             raise ConfigError(
                 f"particles.n = {estimate.n_grains}: the {estimate.stage} stage needs about "
-                f"{_size(estimate.memory)} of memory ({_size(per_grain)} per grain), more than "
-                f"this machine's {_size(machine)}; at most about "
-                f"{_largest(estimate, machine)} grains fit")
+                f"{_size(estimate.memory)} of memory ({_size(base)} + {_size(per_grain)} per "
+                f"grain), more than this machine's {_size(machine)}; at most about "
+                f"{int((machine - base) / per_grain)} grains fit")
 
 
-def _largest(estimate: Estimate, machine: float) -> int:
-    """The grain count at which the estimate meets ``machine`` (its memory is affine in N)."""
-    base = PACK_BASE if estimate.stage == "pack" else LOAD_BASE
-    return int((machine - base) * estimate.n_grains / (estimate.memory - base))
+# Memory = base + per grain × N of each stage, for large N.
+_AFFINE = {"pack": (PACK_BASE, PACK_PER_GRAIN), "load": (LOAD_BASE, LOAD_PER_GRAIN)}
 
 
 def peak_memory(argv: Sequence[str], env: dict | None = None,

@@ -78,7 +78,7 @@ def test_a_signal_checkpoints_the_load_and_the_resume_is_exact(loaded_run, tmp_p
     run = bonded_copy(loaded_run, tmp_path / "run")
     returncode, stderr = start_and_signal([*GRANFRAC, "load", str(run)], "load", signums)
     assert returncode == code, stderr
-    assert f"interrupted at step " in stderr
+    assert "interrupted at step " in stderr
     assert f"continue with `granfrac load {run} --resume`" in stderr
     stopped = read_load(run / "load.h5")
     assert stopped.attrs["status"] == "interrupted"
@@ -156,14 +156,15 @@ def measured_load_memory(run: Path, steps: int) -> tuple[float, float]:
 
 
 def test_the_memory_estimate_is_within_a_factor_2_of_the_measured_peak(packed_run, tmp_path):
-    """The load stage's peak resident memory at 100 grains and at 3600 (the tiny packing tiled
-    6 × 6), against the estimate: each within a factor 2, and so is the growth between them
-    (the per-grain part, which decides for large scenes)."""
+    """The load stage's peak resident memory at 100 grains and at 10 000 (the tiny packing
+    tiled 10 × 10), against the estimate: each within a factor 2, and so is the growth between
+    them (the per-grain part, which decides for large scenes; at 10 000 grains it is about
+    40 MB, well above the few MB by which the peak of one size varies)."""
     small = tmp_path / "small"
     small.mkdir()
     shutil.copy(packed_run / "pack.h5", small / "pack.h5")
     stored = read_pack(packed_run / "pack.h5")
-    bodies, walls = tiled(stored.bodies, stored.walls, 6, 6)
+    bodies, walls = tiled(stored.bodies, stored.walls, 10, 10)
     large = tmp_path / "large"
     large.mkdir()
     write_pack(large / "pack.h5", bodies, walls, stored.config_yaml, stored.seed,
@@ -173,7 +174,7 @@ def test_the_memory_estimate_is_within_a_factor_2_of_the_measured_peak(packed_ru
     for peak, estimate in ((peak_small, est_small), (peak_large, est_large)):
         assert 0.5 < estimate / peak < 2.0, (estimate / resources.MB, peak / resources.MB)
     growth = (est_large - est_small) / (peak_large - peak_small)
-    assert 0.5 < growth < 2.0, growth
+    assert 0.5 < growth < 2.0, (growth, peak_small / resources.MB, peak_large / resources.MB)
 
 
 def test_a_scene_larger_than_the_machine_is_refused_with_the_numbers(tmp_path):
