@@ -32,6 +32,9 @@ MB = 1024.0**2
 # stayed at 267 MB from 400 to 25 600 grains (a peak while it starts, above what its arrays
 # add) and reached 334 MB at 102 400: max(PACK_START, PACK_BASE + PACK_PER_GRAIN × N).
 LOAD_BASE = 200 * MB
+# A first run after installing compiles the kernels (Numba, cache=True): its start peaks at
+# about 800 MB whatever the size, once.
+COMPILE_PEAK = 800 * MB
 LOAD_PER_GRAIN = 3.8e3
 PACK_START = 267 * MB
 PACK_BASE = 200 * MB
@@ -69,7 +72,8 @@ class Estimate:
         upto = (f", up to {_size(self.memory_max)} with its snapshots by max_strain"
                 if self.memory_max > self.memory else "")
         return (f"{self.stage}: {self.n_grains} grains, peak memory about "
-                f"{_size(self.memory)}{upto} (machine {_size(machine)}), about "
+                f"{_size(self.memory)}{upto} (machine {_size(machine)}; "
+                f"{_size(COMPILE_PEAK)} while a first run compiles), about "
                 f"{self.ms_per_step:.3g} ms per step on one thread, {bound} {self.steps} steps "
                 f"({bound} {_hours(hours)})")
 
@@ -168,4 +172,6 @@ def _size(n_bytes: float) -> str:
 
 
 def _hours(hours: float) -> str:
+    if hours < 1 / 60:
+        return f"{hours * 3600:.2g} s"
     return f"{hours * 60:.3g} min" if hours < 1 else f"{hours:.3g} h"
