@@ -18,6 +18,8 @@ from __future__ import annotations
 import math
 import os
 import subprocess
+import sys
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
@@ -153,15 +155,28 @@ def check(estimates: Sequence[Estimate], machine: float | None = None) -> None:
 _AFFINE = {"pack": (PACK_BASE, PACK_PER_GRAIN), "load": (LOAD_BASE, LOAD_PER_GRAIN)}
 
 
+# Runs argv[2:] and writes its exit code and peak RSS (kB) to the file argv[1]. Measured from
+# this small process rather than the caller: Linux counts in a child's maximum RSS the memory of
+# the process it was forked from (a large test runner, say), kept across exec.
+_MEASURE = """
+import os, subprocess, sys
+child = subprocess.Popen(sys.argv[2:])
+_, status, usage = os.wait4(child.pid, 0)
+with open(sys.argv[1], "w") as out:
+    out.write(f"{os.waitstatus_to_exitcode(status)} {usage.ru_maxrss}")
+"""
+
+
 def peak_memory(argv: Sequence[str], env: dict | None = None,
                 log: Path | None = None) -> tuple[int, float]:
     """Run ``argv`` as a child process; return (its exit code, its peak resident memory in
-    bytes, from the kernel's rusage of that child). Its output goes to ``log`` (or nowhere)."""
-    with open(log or os.devnull, "w") as out:
-        child = subprocess.Popen(list(argv), stdout=out, stderr=subprocess.STDOUT, env=env)
-        _, status, usage = os.wait4(child.pid, 0)
-    child.returncode = os.waitstatus_to_exitcode(status)
-    return child.returncode, usage.ru_maxrss * 1024.0  # kB on Linux
+    bytes, the kernel's rusage of that child). Its output goes to ``log`` (or nowhere)."""
+    with tempfile.TemporaryDirectory() as folder, open(log or os.devnull, "w") as out:
+        result = Path(folder) / "rusage"
+        subprocess.run([sys.executable, "-c", _MEASURE, str(result), *argv], stdout=out,
+                       stderr=subprocess.STDOUT, env=env, check=True)
+        code, kilobytes = result.read_text().split()
+    return int(code), float(kilobytes) * 1024.0  # kB on Linux
 
 
 def _size(n_bytes: float) -> str:

@@ -155,16 +155,12 @@ def measured_load_memory(run: Path, steps: int) -> tuple[float, float]:
     return peak, estimate.memory
 
 
-@pytest.mark.slow
 def test_the_memory_estimate_is_within_a_factor_2_of_the_measured_peak(packed_run, tmp_path):
     """The load stage's peak resident memory at 100 grains and at 10 000 (the tiny packing
     tiled 10 × 10), against the estimate: each within a factor 2, and so is the growth between
     them (the per-grain part, which decides for large scenes; at 10 000 grains it is about
     40 MB, well above the few MB by which the peak of one size varies).
-
-    Slow, to be run on its own: it passes alone (about 200 MB at 100 grains), but inside the
-    whole fast suite the 100-grain child peaked at 436-478 MB, as a child that compiles some
-    kernels does (resources.COMPILE_PEAK), even after a warm-up run; the cause is not found."""
+"""
     small = tmp_path / "small"
     small.mkdir()
     shutil.copy(packed_run / "pack.h5", small / "pack.h5")
