@@ -17,11 +17,13 @@ import pytest
 
 from conftest import invoke, write_config
 from granfrac import resources
-from granfrac.config import config_from_yaml_text
-from granfrac.errors import SimulationError
+from granfrac.config import config_from_yaml_text, load_config
+from granfrac.errors import Interrupted, SimulationError
 from granfrac.io.load import read_load, write_load
-from granfrac.io.pack import read_pack, write_pack
+from granfrac.io.pack import BODY_FIELDS, read_pack, write_pack
+from granfrac.progress import null_progress
 from granfrac.stages import load as load_stage
+from granfrac.stages import pack as pack_stage
 from granfrac.stages.sample import box_size, tiled
 
 ENV = dict(os.environ, NUMBA_NUM_THREADS="1")
@@ -98,8 +100,39 @@ def test_a_signal_stops_the_pack_stage_with_its_exit_code(tmp_path):
         [signal.SIGTERM])
     assert returncode == 143, stderr
     assert "interrupted at step " in stderr and "of the deposit" in stderr
+    assert "it starts from the start" in stderr
     assert not (tmp_path / "run" / "pack.h5").exists()
     assert not any(tmp_path.joinpath("run").glob(".*tmp*"))
+
+
+def test_a_stopped_pack_starts_again_from_its_last_phase_and_gives_the_same_packing(
+        packed_run, tmp_path):
+    """SIGTERM at the end of the first compaction round (the tiny packing takes two): the
+    stage stops in the second, keeps the first's end in pack_phase.h5, and run again gives the
+    packing of an uninterrupted run bit for bit."""
+    config = load_config(write_config(tmp_path / "tiny.yaml"))
+    run = tmp_path / "run"
+    sent = []
+
+    def progress(phase, done, total, until=None, **fields):
+        if phase == "compaction" and done == total and not sent:  # the first round ends
+            sent.append(done)
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    with pytest.raises(Interrupted) as stopped:
+        pack_stage.run(config, run, progress)
+    assert stopped.value.exit_code == 143
+    assert "of the compaction" in str(stopped.value)
+    assert "starts from the end of its compaction round 1" in str(stopped.value)
+    assert not (run / "pack.h5").exists() and (run / pack_stage.PHASE_FILE).exists()
+    pack_stage.run(config, run, null_progress)
+    ours, reference = read_pack(run / "pack.h5"), read_pack(packed_run / "pack.h5")
+    for name in BODY_FIELDS:
+        np.testing.assert_array_equal(getattr(ours.bodies, name),
+                                      getattr(reference.bodies, name), name)
+    np.testing.assert_array_equal(ours.walls.point, reference.walls.point)
+    assert ours.attrs == reference.attrs
+    assert not (run / pack_stage.PHASE_FILE).exists()
 
 
 class Stop(Exception):

@@ -15,9 +15,12 @@ from granfrac.io.hdf5 import (atomic_write, mismatched_rows, read_fields, read_h
 from granfrac.state import Bodies, Walls
 
 STAGE = "pack"
+# The pack stage's phase file: the sample at the end of its last phase done (stages.pack), in
+# pack.h5's layout, with the phase's own attributes.
+PHASE_STAGE = "pack_phase"
 BODY_FIELDS = ("center", "angle", "mass", "inertia", "radius_eq", "radius_bound", "kind",
                "vertex_offsets", "vertices")
-REQUIRED_ATTRS = ("solid_fraction", "aspect_ratio")
+REQUIRED_ATTRS = {STAGE: ("solid_fraction", "aspect_ratio"), PHASE_STAGE: ("phase",)}
 
 
 @dataclass
@@ -33,25 +36,27 @@ class PackFile:
 
 
 def write_pack(path: str | Path, bodies: Bodies, walls: Walls, config_yaml: str, seed: int,
-               attrs: dict[str, Any]) -> Path:
+               attrs: dict[str, Any], stage: str = STAGE) -> Path:
     """Write pack.h5 atomically; ``attrs`` must give at least ``solid_fraction`` and
-    ``aspect_ratio`` (``n_particles`` is the number of bodies)."""
+    ``aspect_ratio`` (``n_particles`` is the number of bodies). With ``stage`` PHASE_STAGE, a
+    phase file of the same layout, whose ``attrs`` give at least ``phase``."""
     if attrs.get("n_particles", bodies.n) != bodies.n:
         raise ValueError(f"write_pack: n_particles = {attrs['n_particles']} but there are "
                          f"{bodies.n} bodies")
     problem = _bodies_problem(bodies)
     if problem:
         raise ValueError(f"write_pack: {problem}")
-    with atomic_write(path, STAGE, config_yaml, seed) as f:
+    with atomic_write(path, stage, config_yaml, seed) as f:
         write_fields(f.create_group("bodies"), bodies, BODY_FIELDS)
         write_walls(f, walls)
-        write_stage_attrs(f, {**attrs, "n_particles": bodies.n}, REQUIRED_ATTRS)
+        write_stage_attrs(f, {**attrs, "n_particles": bodies.n}, REQUIRED_ATTRS[stage])
     return Path(path)
 
 
-def read_pack(path: str | Path) -> PackFile:
-    """Read a pack.h5; ``InputFileError`` if it is missing, damaged or inconsistent."""
-    with read_stage(path, STAGE) as f:
+def read_pack(path: str | Path, stage: str = STAGE) -> PackFile:
+    """Read a pack.h5 (or a phase file, ``stage`` PHASE_STAGE); ``InputFileError`` if it is
+    missing, damaged or inconsistent."""
+    with read_stage(path, stage) as f:
         header = read_header(f)
         arrays = read_fields(require(f, "bodies"), BODY_FIELDS)
         walls = read_walls(f)

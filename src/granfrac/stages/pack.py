@@ -11,13 +11,16 @@ the top and bottom walls into flat faces; (7) rescale to unit mean diameter and 
 
 from __future__ import annotations
 
+import json
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
-from granfrac.config import Config
-from granfrac.errors import Interrupted
-from granfrac.io.pack import write_pack
+from granfrac.config import STAGE_KEYS, Config, config_from_yaml_text
+from granfrac.errors import GranfracError, Interrupted
+from granfrac.io.pack import PHASE_STAGE, PackFile, read_pack, write_pack
 from granfrac.progress import Progress
 from granfrac.rng import stage_rng
 from granfrac.state import Bodies, Walls
@@ -33,20 +36,44 @@ ASPECT_TOLERANCE = 5e-3
 MAX_ADJUSTMENTS = 3
 
 
-def compact_and_smooth(bodies: Bodies, walls: Walls, config: Config, progress: Progress):
+@dataclass
+class Rounds:
+    """Where ``compact_and_smooth`` stands between two compaction rounds: all that the next
+    round depends on (the grains at rest, the walls, the next box, the totals so far and the
+    mixing generator's state), so that a pack stage stopped later can start again from here."""
+
+    bodies: Bodies
+    walls: Walls
+    width: float
+    height: float
+    totals: dict
+    rng_state: dict
+    done: int  # rounds done
+
+
+def compact_and_smooth(bodies: Bodies, walls: Walls, config: Config, progress: Progress,
+                       start: Rounds | None = None,
+                       on_round: Callable[[Rounds], None] = lambda rounds: None):
     """Phases 3–6. Smoothing cuts some grain area away with the strips at the walls (deeper
     where a wall would be too sparsely covered), so after a first compaction to the target's
     box the box is resized (its width to the target's φ, its height to the aspect ratio plus
     the cuts) until the smoothed sample is within PHI_TOLERANCE of the target φ and
-    ASPECT_TOLERANCE of the aspect ratio, at most MAX_ADJUSTMENTS times. Returns (bodies,
-    walls, compaction stats, smoothing stats)."""
+    ASPECT_TOLERANCE of the aspect ratio, at most MAX_ADJUSTMENTS times. Before each resized
+    round ``on_round`` gets the state; ``start``, such a state, continues from it (``bodies``
+    and ``walls`` are then its). Returns (bodies, walls, compaction stats, smoothing stats)."""
     rng = stage_rng(config.seed, "pack", "mixing")
     target = config.compaction.target_solid_fraction
-    width, height = final_box(float(np.pi * np.sum(bodies.radius_eq**2)), config)
     summed = ("compaction_steps", "mixing_cycles", "mixing_cycles_triggered")
     largest = ("compaction_max_overlap", "mixing_largest_energy_loss")
-    totals = dict.fromkeys(summed + largest, 0)
-    for adjustment in range(MAX_ADJUSTMENTS + 1):
+    if start is None:
+        width, height = final_box(float(np.pi * np.sum(bodies.radius_eq**2)), config)
+        totals = dict.fromkeys(summed + largest, 0)
+        first = 0
+    else:
+        bodies, walls, width, height = start.bodies, start.walls, start.width, start.height
+        totals, first = dict(start.totals), start.done
+        rng.bit_generator.state = start.rng_state
+    for adjustment in range(first, MAX_ADJUSTMENTS + 1):
         bodies, walls, compaction = compact(bodies, walls, config, width, height, rng, progress)
         for key in summed:
             totals[key] += compaction[key]
@@ -61,6 +88,9 @@ def compact_and_smooth(bodies: Bodies, walls: Walls, config: Config, progress: P
         cut = smoothing["smoothing_depth_bottom"] + smoothing["smoothing_depth_top"]
         width = width * np.sqrt(phi * aspect / (target * config.box.aspect_ratio))
         height = config.box.aspect_ratio * width + cut
+        if adjustment < MAX_ADJUSTMENTS:
+            on_round(Rounds(bodies, walls, float(width), float(height), dict(totals),
+                            rng.bit_generator.state, adjustment + 1))
     compaction.update(totals, box_adjustments=adjustment)
     return smoothed, smoothed_walls, compaction, smoothing
 
@@ -68,32 +98,89 @@ def compact_and_smooth(bodies: Bodies, walls: Walls, config: Config, progress: P
 def run(config: Config, run_dir: Path, progress: Progress) -> Path:
     """Build the packing of ``config`` and write ``run_dir/pack.h5``; return its path.
 
-    On SIGINT or SIGTERM the deposit or compaction ends its step and ``Interrupted`` is raised:
-    the pack stage keeps no checkpoint, so pack.h5 is not written and the stage, run again,
-    starts from its first phase (stages.interrupt).
+    The sample at the end of the deposit and of each compaction round but the last is kept in
+    ``run_dir/pack_phase.h5`` (PHASE_FILE) until pack.h5 is written. On SIGINT or SIGTERM the
+    deposit or compaction ends its step and ``Interrupted`` is raised; run again with the same
+    pack keys, the stage starts from the end of the last phase kept and gives the same pack.h5
+    bit for bit (stages.interrupt).
     """
+    run_dir = Path(run_dir)
     with stop_requests() as stop:
         try:
-            return _pack(config, Path(run_dir), progress)
+            return _pack(config, run_dir, progress)
         except Stopped as stopped:
+            kept = _saved_phase(run_dir, config)
+            after = ("the start" if kept is None else
+                     f"the end of its {_phase_name(kept.attrs)} (kept in {run_dir / PHASE_FILE})")
             raise Interrupted(f"interrupted at step {stopped.step} of the {stopped.phase}; "
-                              f"{Path(run_dir) / 'pack.h5'} is not written (the pack stage "
-                              f"keeps no checkpoint): run the same `granfrac pack` again, it "
-                              f"starts from the deposit", stop.signum) from None
+                              f"{run_dir / 'pack.h5'} is not written: run the same `granfrac "
+                              f"pack` again, it starts from {after}", stop.signum) from None
+
+
+PHASE_FILE = "pack_phase.h5"
 
 
 def _pack(config: Config, run_dir: Path, progress: Progress) -> Path:
     run_dir.mkdir(parents=True, exist_ok=True)
     seed = config.seed
-    radius = 0.5 * stage_rng(seed, "pack", "diameters").uniform(
-        1.0 - config.particles.size_ratio, 1.0 + config.particles.size_ratio, config.particles.n)
-    discs, walls, deposit_steps = deposit_discs(radius, config, progress)
-    bodies = discs_to_polygons(discs, config.particles, stage_rng(seed, "pack", "orientation"))
-    bodies, walls, compaction, smoothing = compact_and_smooth(bodies, walls, config, progress)
+    kept = _saved_phase(run_dir, config)
+    if kept is None:
+        radius = 0.5 * stage_rng(seed, "pack", "diameters").uniform(
+            1.0 - config.particles.size_ratio, 1.0 + config.particles.size_ratio,
+            config.particles.n)
+        discs, walls, deposit_steps = deposit_discs(radius, config, progress)
+        _save_phase(run_dir, config, discs, walls, dict(phase="deposit",
+                                                        deposit_steps=deposit_steps))
+    else:
+        discs, walls, deposit_steps = kept.bodies, kept.walls, kept.attrs["deposit_steps"]
+
+    def save_round(rounds: Rounds) -> None:
+        _save_phase(run_dir, config, rounds.bodies, rounds.walls,
+                    dict(phase="compaction", deposit_steps=deposit_steps, rounds=rounds.done,
+                         width=rounds.width, height=rounds.height,
+                         totals=json.dumps(rounds.totals), rng=json.dumps(rounds.rng_state)))
+
+    if kept is None or kept.attrs["phase"] == "deposit":
+        bodies = discs_to_polygons(discs, config.particles,
+                                   stage_rng(seed, "pack", "orientation"))
+        start = None
+    else:
+        a = kept.attrs
+        bodies, start = kept.bodies, Rounds(kept.bodies, kept.walls, a["width"], a["height"],
+                                            json.loads(a["totals"]), json.loads(a["rng"]),
+                                            a["rounds"])
+    bodies, walls, compaction, smoothing = compact_and_smooth(bodies, walls, config, progress,
+                                                              start, save_round)
     bodies, walls = rescale_to_units(bodies, walls)
     phi, aspect = solid_fraction(bodies, walls)
     attrs = dict(solid_fraction=phi, aspect_ratio=aspect, n_particles=bodies.n,
                  deposit_steps=deposit_steps, **compaction, **smoothing)
     path = run_dir / "pack.h5"
     write_pack(path, bodies, walls, config.to_yaml(), seed, attrs)
+    (run_dir / PHASE_FILE).unlink(missing_ok=True)
     return path
+
+
+def _save_phase(run_dir: Path, config: Config, bodies: Bodies, walls: Walls,
+                attrs: dict) -> None:
+    write_pack(run_dir / PHASE_FILE, bodies, walls, config.to_yaml(), config.seed,
+               dict(attrs, solid_fraction=solid_fraction(bodies, walls)[0]), stage=PHASE_STAGE)
+
+
+def _saved_phase(run_dir: Path, config: Config) -> PackFile | None:
+    """The phase file of ``run_dir`` if it was written with the pack keys of ``config``, else
+    None (none, a damaged one, or one of other keys: the stage starts from the beginning)."""
+    path = run_dir / PHASE_FILE
+    if not path.is_file():
+        return None
+    try:
+        kept = read_pack(path, stage=PHASE_STAGE)
+        stored = config_from_yaml_text(kept.config_yaml, source=str(path))
+    except GranfracError:
+        return None
+    keys = set(STAGE_KEYS["pack"])
+    return kept if stored.model_dump(include=keys) == config.model_dump(include=keys) else None
+
+
+def _phase_name(attrs: dict) -> str:
+    return "deposit" if attrs["phase"] == "deposit" else f"compaction round {attrs['rounds']}"
