@@ -2,12 +2,13 @@
 per-grain costs, and the refusal of a scene larger than the machine.
 
 Peak memory of a stage = its base (the interpreter, numpy, Numba and the compiled kernels,
-h5py; pack has a higher peak while it starts) + a cost per grain (the engine's arrays: bodies, the Verlet pairs and their contact
-slots, the bonds and their solver buffers; the stage's own copies) + for load the snapshots it
-holds until the end (one every ``loading.snapshot_every`` steps, each its positions, bond states
-and contacts). Time per step = a cost per grain and step. The constants below were measured
-with ``bench/memory.py`` on the project's machine (docs/performance.md, "Memory and the
-estimate"): peak resident memory of ``granfrac pack`` and ``granfrac load`` subprocesses on
+h5py; pack has a higher peak while it starts) + a cost per grain (the engine's arrays:
+bodies, the Verlet pairs and their contact slots, the bonds and their solver buffers; the
+stage's own copies) + for load the snapshots it holds until the end (one every
+``loading.snapshot_every`` steps, each its positions, bond states and contacts). Time per
+step = a cost per grain and step. The constants below were measured with ``bench/memory.py``
+on the project's machine (docs/performance.md, "Memory, the estimate, and the cost of a
+checkpoint"): peak resident memory of ``granfrac pack`` and ``granfrac load`` subprocesses on
 one thread at several sizes, fitted by a line.
 
 Nothing here imports Numba or h5py at module level: a dry run answers at once.

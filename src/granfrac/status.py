@@ -1,8 +1,9 @@
 """``granfrac status [RUN_DIR] [--json]``: where a run stands, from its files alone.
 
-Which stages are done (pack.h5, bonds.h5, load.h5 finished, report/summary.json), the load's
-status, its steps and strain, the peak so far, its last checkpoint and that checkpoint's age,
-and the config keys that differ from the defaults (DESIGN §2). The load's status is the one
+Which stages are done (pack.h5, bonds.h5, load.h5 finished, report/summary.json), the last
+phase that a pack not yet done has kept (pack_phase.h5), the load's status, its steps and
+strain, the peak so far, its last checkpoint and that checkpoint's age, and the config keys
+that differ from the defaults (DESIGN §2). The load's status is the one
 its load.h5 records (running | finished | failed | interrupted), except that a ``running`` run
 whose process, on this machine, no longer exists is ``stopped``: it was killed without a
 word (SIGKILL, a crash, the machine going down) and resumes from its last checkpoint. A load
@@ -44,6 +45,12 @@ def run_status(run_dir: Path, now: datetime | None = None) -> dict[str, Any]:
         config_yaml = head.config_yaml
         status["load"] = _load_status(head, now)
         stages["load"] = status["load"]["status"] == "finished"
+    phase_file = run_dir / "pack_phase.h5"
+    if not stages["pack"] and phase_file.is_file():
+        header, attrs = read_attrs(phase_file, "pack_phase")
+        config_yaml = header.config_yaml
+        status["pack_phase"] = attrs["phase"] + (f" round {attrs['rounds']}"
+                                                 if attrs["phase"] == "compaction" else "")
     status["config_differences"] = _non_defaults(config_yaml) if config_yaml else {}
     return status
 
@@ -109,6 +116,9 @@ def describe(status: dict[str, Any]) -> str:
     lines = [f"run {status['run_dir']}",
              "stages: " + ", ".join(f"{stage} {'done' if done else 'not done'}"
                                     for stage, done in stages.items())]
+    if "pack_phase" in status:
+        lines.append(f"pack: stopped or running; the end of its {status['pack_phase']} is kept, "
+                     "`granfrac pack` run again starts from there")
     load = status["load"]
     if load is None:
         lines.append("load: no load.h5 (not started, or running and not yet at its first "

@@ -125,6 +125,7 @@ def test_a_stopped_pack_starts_again_from_its_last_phase_and_gives_the_same_pack
     assert "of the compaction" in str(stopped.value)
     assert "starts from the end of its compaction round 1" in str(stopped.value)
     assert not (run / "pack.h5").exists() and (run / pack_stage.PHASE_FILE).exists()
+    assert status_of(run)["pack_phase"] == "compaction round 1"
     pack_stage.run(config, run, null_progress)
     ours, reference = read_pack(run / "pack.h5"), read_pack(packed_run / "pack.h5")
     for name in BODY_FIELDS:
