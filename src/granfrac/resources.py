@@ -2,7 +2,7 @@
 per-grain costs, and the refusal of a scene larger than the machine.
 
 Peak memory of a stage = its base (the interpreter, numpy, Numba and the compiled kernels,
-h5py; pack has a higher peak while it starts) + a cost per grain (the engine's arrays:
+h5py) + a cost per grain (the engine's arrays:
 bodies, the Verlet pairs and their contact slots, the bonds and their solver buffers; the
 stage's own copies) + for load the snapshots it holds until the end (one every
 ``loading.snapshot_every`` steps, each its positions, bond states and contacts). Time per
@@ -30,18 +30,16 @@ from granfrac.errors import ConfigError
 
 MB = 1024.0**2
 
-# bench/memory.py, one thread: load's peak RSS grew from 204 MB at 400 grains to 310 MB at
-# 25 600 and 528 MB at 78 400 (4.1 kB per grain, 0.3 kB of it the two snapshots held). pack's
-# stayed at 267 MB from 400 to 25 600 grains (a peak while it starts, above what its arrays
-# add) and reached 334 MB at 102 400: max(PACK_START, PACK_BASE + PACK_PER_GRAIN × N).
-LOAD_BASE = 200 * MB
+# bench/memory.py, one thread: load's peak RSS was 204 MB at 400 grains, 232 MB at 6400 and
+# 525 MB at 78 400 (4.3 kB per grain, 0.3 kB of it the two snapshots held); pack's 190 MB at
+# 400, 229 MB at 25 600 and 336 MB at 102 400 (1.5 kB per grain).
+LOAD_BASE = 202 * MB
+LOAD_PER_GRAIN = 4.0e3
+PACK_BASE = 189 * MB
+PACK_PER_GRAIN = 1.5e3
 # A first run after installing compiles the kernels (Numba, cache=True): its start peaks at
-# about 800 MB whatever the size, once.
+# about 800 MB whatever the size (793 MB measured at 100 grains), once.
 COMPILE_PEAK = 800 * MB
-LOAD_PER_GRAIN = 3.8e3
-PACK_START = 267 * MB
-PACK_BASE = 200 * MB
-PACK_PER_GRAIN = 1.3e3
 # One snapshot: centre, angle (24 B), ~6 bond states (6 B) and ~3.3 contacts (40 B each) per
 # grain, as io.load.Snapshot holds them.
 SNAPSHOT_PER_GRAIN = 24 + 6 + 3.3 * 40
@@ -93,7 +91,7 @@ def sample_height(config: Config, n_grains: int) -> float:
 def estimate_pack(config: Config) -> Estimate:
     n = config.particles.n
     steps = int(PACK_STEPS_5000 * math.sqrt(n / 5000.0))
-    memory = max(PACK_START, PACK_BASE + PACK_PER_GRAIN * n)
+    memory = PACK_BASE + PACK_PER_GRAIN * n
     return Estimate("pack", n, memory, memory, PACK_US_PER_GRAIN_STEP * n * 1e-3, steps)
 
 
@@ -152,7 +150,7 @@ def check(estimates: Sequence[Estimate], machine: float | None = None) -> None:
                 f"{int((machine - base) / per_grain)} grains fit")
 
 
-# Memory = base + per grain × N of each stage, for large N.
+# Memory = base + per grain × N of each stage (load: without its snapshots).
 _AFFINE = {"pack": (PACK_BASE, PACK_PER_GRAIN), "load": (LOAD_BASE, LOAD_PER_GRAIN)}
 
 
