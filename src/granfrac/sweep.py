@@ -29,6 +29,11 @@ packing folder and every scalar of summary.json) and the figures ``out/sweep.png
 the varied key, as the paper's Fig. 5) and ``out/curves.png`` (stress–strain curves, as
 Fig. 6). If some runs failed, the sweep ends with a SimulationError once the table and figures
 are written.
+
+On SIGINT or SIGTERM the runs end their step and write their checkpoints (each worker catches
+the signals: stages.worker_signals; the sweep also asks them to, and waits STOP_WAIT seconds),
+and the sweep ends with Interrupted (exit 130 / 143). Run again, it continues each run that
+stopped mid-load from its checkpoint, and a packing from its last phase.
 """
 
 from __future__ import annotations
@@ -36,6 +41,7 @@ from __future__ import annotations
 import csv
 import itertools
 import json
+import signal
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -46,7 +52,8 @@ from pydantic import (BaseModel, ConfigDict, Field, ValidationError, field_valid
 
 from granfrac import resources
 from granfrac.config import STAGE_KEYS, Config, branch_keys, differences, load_config
-from granfrac.errors import ConfigError, GranfracError, InputFileError, SimulationError
+from granfrac.errors import (ConfigError, GranfracError, InputFileError, Interrupted,
+                             SimulationError)
 from granfrac.io.load import read_load
 from granfrac.progress import Progress, null_progress
 from granfrac.report import figures
@@ -64,6 +71,8 @@ PACKS = Path("packs")
 AFTER_PACK = tuple(key for key in branch_keys("bond") if key not in STAGE_KEYS["pack"])
 STATUS_DONE, STATUS_SKIPPED, STATUS_FAILED = "finished", "skipped", "failed"
 _SWEEP_KEYS = ("name", "base", "set", "vary", "repeats", "out")
+# Seconds a stopped sweep waits for its runs to write their checkpoints.
+STOP_WAIT = 60.0
 
 
 class SweepSpec(BaseModel):
@@ -323,7 +332,10 @@ def _submit(packings: dict[Path, Config], pending: list[PlannedRun], workers: in
     """Make ``packings`` ({folder: config}) and run ``pending`` as Dask tasks, each run once
     its packing is made; set each run's status and error as it ends."""
     # Loaded only when there is something to run: a sweep whose runs are all done needs none.
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import Client, LocalCluster, as_completed, wait
+
+    from granfrac.stages.interrupt import request_stop
+    from granfrac.stages.worker_signals import StopOnSignals
 
     cluster = None
     if scheduler is None:
@@ -332,6 +344,7 @@ def _submit(packings: dict[Path, Config], pending: list[PlannedRun], workers: in
                                dashboard_address=":0")
     try:
         with Client(scheduler or cluster) as client:
+            client.register_plugin(StopOnSignals(), name="granfrac-stop-on-signals")
             # A run's packing folder is the result of its packing's task, if it has one: the
             # run waits for it, and fails with it.
             packed = {pack_dir: client.submit(_on_one_thread, _packing_task, packer, config,
@@ -342,16 +355,26 @@ def _submit(packings: dict[Path, Config], pending: list[PlannedRun], workers: in
                                      pure=False): planned for planned in pending}
             n_done, n_failed = n_runs - len(pending), 0
             progress("sweep", n_done, n_runs, failed=n_failed)
-            for future in as_completed(futures):
-                planned = futures[future]
-                try:
-                    future.result()
-                    planned.status = STATUS_DONE
-                except Exception as err:  # noqa: BLE001 - any failure of a run is recorded
-                    planned.status, planned.error = STATUS_FAILED, _one_line(err)
-                    n_failed += 1
-                n_done += 1
-                progress("sweep", n_done, n_runs, failed=n_failed)
+            try:
+                for future in as_completed(futures):
+                    planned = futures[future]
+                    try:
+                        future.result()
+                        planned.status = STATUS_DONE
+                    except Exception as err:  # noqa: BLE001 - any failure of a run is recorded
+                        planned.status, planned.error = STATUS_FAILED, _one_line(err)
+                        n_failed += 1
+                    n_done += 1
+                    progress("sweep", n_done, n_runs, failed=n_failed)
+            except KeyboardInterrupt as stop:  # SIGINT, or SIGTERM (stages.interrupt)
+                # The workers may not have had the signal (SIGTERM to this process alone): ask
+                # their runs to end the step and checkpoint, and give them time to.
+                signum = getattr(stop, "signum", signal.SIGINT)
+                client.run(request_stop, signum)
+                wait([*futures, *packed.values()], timeout=STOP_WAIT)
+                raise Interrupted("the sweep was interrupted and its runs wrote their "
+                                  "checkpoints: run the same `granfrac sweep` again, it "
+                                  "continues each run from there", signum) from None
     finally:
         if cluster is not None:
             cluster.close()

@@ -10,6 +10,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -318,3 +319,33 @@ def test_a_sweep_resumes_the_runs_that_stopped_mid_load(loaded_run, tmp_path):
         assert _stopped_mid_load(run / "load.h5") is resumes, status
     assert _stopped_mid_load(loaded_run / "load.h5") is False
     assert _stopped_mid_load(tmp_path / "none" / "load.h5") is False
+
+
+@pytest.mark.slow
+def test_ctrl_c_on_a_sweep_checkpoints_its_runs_and_the_sweep_continues_them(loaded_run,
+                                                                            tmp_path):
+    """Ctrl-C (SIGINT to the sweep's process group, workers included) once a run has written
+    its first checkpoint: exit 130, the run's load.h5 ``interrupted``; the sweep run again
+    continues it to the series of the uninterrupted tiny run."""
+    write_config(tmp_path / "tiny.yaml")
+    sweep_file = tmp_path / "sweep.yaml"
+    sweep_file.write_text(json.dumps({
+        "name": "stopped", "base": "tiny.yaml", "set": {"loading.checkpoint_every": 200},
+        "vary": {"loading.stop_drop": [0.5]}, "out": str(tmp_path / "out")}))
+    load_file = tmp_path / "out" / "loading.stop_drop=0.5" / "seed7" / "load.h5"
+    child = subprocess.Popen([*GRANFRAC, "sweep", str(sweep_file), "--workers", "1"],
+                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                             env=ENV, start_new_session=True)
+    while not load_file.exists() and child.poll() is None:
+        time.sleep(0.05)
+    os.killpg(child.pid, signal.SIGINT)
+    output, _ = child.communicate(timeout=120)
+    assert child.returncode == 130, output
+    assert "run the same `granfrac sweep` again" in output
+    assert read_load(load_file).attrs["status"] == "interrupted"
+    done = subprocess.run([*GRANFRAC, "sweep", str(sweep_file), "--workers", "1"],
+                          capture_output=True, text=True, env=ENV)
+    assert done.returncode == 0, done.stderr
+    resumed, reference = read_load(load_file), read_load(loaded_run / "load.h5")
+    for name in reference.series:
+        np.testing.assert_array_equal(resumed.series[name], reference.series[name], name)

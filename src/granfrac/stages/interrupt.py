@@ -11,8 +11,9 @@ A signal that comes when no step loop is left to read it (during the stage's las
 is raised again as the context ends: ``KeyboardInterrupt`` for SIGINT, ``Terminated`` for
 SIGTERM, which the command line reports with the same exit codes.
 
-Python delivers signals to its main thread only; elsewhere (a Dask worker's task thread) the
-flag is never set and the signals keep whatever handling the process gave them.
+Python delivers signals to its main thread only. A stage run in another thread (a Dask
+worker's task) reads the process's request, which ``catch_in_process`` sets up from the main
+thread (the sweep does so in every worker); without it the flag is never set there.
 """
 
 from __future__ import annotations
@@ -81,12 +82,32 @@ class Stopped(Exception):
 # The requests of the stop_requests blocks being run, innermost last: signals are the process's,
 # so the loops deep inside a stage read them here rather than through every call between.
 _active: list[StopRequest] = []
+# The request that catch_in_process set up, for the stages run in other threads.
+_in_process: list[StopRequest] = []
 
 
 def check(phase: str, step: int) -> None:
-    """Raise ``Stopped`` if a signal asked the innermost ``stop_requests`` block to stop."""
-    if _active and _active[-1]:
+    """Raise ``Stopped`` if a signal asked the innermost ``stop_requests`` block (or, off the
+    main thread, the process) to stop."""
+    if threading.current_thread() is not threading.main_thread():
+        if _in_process and _in_process[0]:
+            raise Stopped(phase, step)
+    elif _active and _active[-1]:
         raise Stopped(phase, step)
+
+
+def catch_in_process() -> None:
+    """From the main thread: SIGINT and SIGTERM set, for the rest of the process's life, the
+    request that the stages run in its other threads read (a Dask worker's tasks); the process
+    itself goes on until it is stopped otherwise (SIGKILL, its nanny). Off the main thread
+    (workers in the process that runs the sweep) it does nothing: the signals are the main
+    thread's there."""
+    if threading.current_thread() is not threading.main_thread():
+        return
+    if not _in_process:
+        _in_process.append(StopRequest())
+        for signum in SIGNALS:
+            signal.signal(signum, _in_process[0]._receive)
 
 
 @contextmanager
@@ -94,10 +115,10 @@ def stop_requests() -> Iterator[StopRequest]:
     """Catch SIGINT and SIGTERM as a ``StopRequest`` for the time of the block; the previous
     handlers are put back after it. A stage acts on a request by raising (``Interrupted``);
     a request left when the block ends normally is raised again then (module docstring)."""
-    request = StopRequest()
     if threading.current_thread() is not threading.main_thread():
-        yield request
+        yield _in_process[0] if _in_process else StopRequest()
         return
+    request = StopRequest()
     previous = {signum: signal.signal(signum, request._receive) for signum in SIGNALS}
     _active.append(request)
     try:
@@ -114,3 +135,9 @@ def process_attrs() -> dict[str, object]:
     """``pid`` and ``host`` of this process, recorded in a checkpoint so that ``granfrac
     status`` can tell a run still going from one stopped without a word (SIGKILL, a crash)."""
     return dict(pid=os.getpid(), host=socket.gethostname())
+
+
+def request_stop(signum: int) -> None:
+    """Set the process's request as ``signum`` would (a sweep asks its workers so)."""
+    if _in_process:
+        _in_process[0]._receive(signum, None)
