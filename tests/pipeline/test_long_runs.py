@@ -152,9 +152,10 @@ class Clock:
 
 
 def test_a_checkpoint_falls_due_by_time_between_step_checkpoints(loaded_run, tmp_path):
-    """checkpoint_every far beyond the test, checkpoint_minutes = 1 and 20 s per record (every
-    10 steps): the first checkpoint is written at the step where a minute has passed (step 30),
-    and the run resumed from it ends as the uninterrupted one."""
+    """checkpoint_minutes = 1 and 20 s per record (every 10 steps): the first checkpoint is
+    written once a minute has passed (step 30; a few steps later with persistent contacts,
+    stages.load._quiet_step), before the first by steps (checkpoint_every = 1000), and the run
+    resumed from it ends as the uninterrupted one."""
     run = bonded_copy(loaded_run, tmp_path / "run")
     clock = Clock()
 
@@ -163,12 +164,11 @@ def test_a_checkpoint_falls_due_by_time_between_step_checkpoints(loaded_run, tmp
             raise Stop
         clock.now += 20.0
 
-    overrides = ["loading.checkpoint_every=1000000", "loading.checkpoint_minutes=1"]
     with pytest.raises(Stop):
-        load_stage.run(run, progress, overrides=overrides, clock=clock)
+        load_stage.run(run, progress, overrides=["loading.checkpoint_minutes=1"], clock=clock)
     stopped = read_load(run / "load.h5")
     assert stopped.attrs["status"] == "running"
-    assert stopped.checkpoint_step == 30
+    assert 30 <= stopped.checkpoint_step < 1000
     result = invoke("load", run, "--resume")
     assert result.exit_code == 0, result.output
     assert_same_test(read_load(run / "load.h5"), read_load(loaded_run / "load.h5"))
@@ -325,13 +325,14 @@ def test_a_sweep_resumes_the_runs_that_stopped_mid_load(loaded_run, tmp_path):
 def test_ctrl_c_on_a_sweep_checkpoints_its_runs_and_the_sweep_continues_them(loaded_run,
                                                                             tmp_path):
     """Ctrl-C (SIGINT to the sweep's process group, workers included) once a run has written
-    its first checkpoint: exit 130, the run's load.h5 ``interrupted``; the sweep run again
-    continues it to the series of the uninterrupted tiny run."""
+    its first checkpoint (step 1000 of about 9000): exit 130, the run's load.h5
+    ``interrupted``; the sweep run again continues it to the series of the uninterrupted tiny
+    run."""
     write_config(tmp_path / "tiny.yaml")
     sweep_file = tmp_path / "sweep.yaml"
     sweep_file.write_text(json.dumps({
-        "name": "stopped", "base": "tiny.yaml", "set": {"loading.checkpoint_every": 200},
-        "vary": {"loading.stop_drop": [0.5]}, "out": str(tmp_path / "out")}))
+        "name": "stopped", "base": "tiny.yaml", "vary": {"loading.stop_drop": [0.5]},
+        "out": str(tmp_path / "out")}))
     load_file = tmp_path / "out" / "loading.stop_drop=0.5" / "seed7" / "load.h5"
     child = subprocess.Popen([*GRANFRAC, "sweep", str(sweep_file), "--workers", "1"],
                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
