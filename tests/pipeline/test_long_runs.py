@@ -153,9 +153,8 @@ class Clock:
 
 def test_a_checkpoint_falls_due_by_time_between_step_checkpoints(loaded_run, tmp_path):
     """checkpoint_minutes = 1 and 20 s per record (every 10 steps): the first checkpoint is
-    written once a minute has passed (step 30; a few steps later with persistent contacts,
-    stages.load._quiet_step), before the first by steps (checkpoint_every = 1000), and the run
-    resumed from it ends as the uninterrupted one."""
+    written at the step where a minute has passed (step 30), before the first by steps
+    (checkpoint_every = 1000), and the run resumed from it ends as the uninterrupted one."""
     run = bonded_copy(loaded_run, tmp_path / "run")
     clock = Clock()
 
@@ -168,7 +167,7 @@ def test_a_checkpoint_falls_due_by_time_between_step_checkpoints(loaded_run, tmp
         load_stage.run(run, progress, overrides=["loading.checkpoint_minutes=1"], clock=clock)
     stopped = read_load(run / "load.h5")
     assert stopped.attrs["status"] == "running"
-    assert 30 <= stopped.checkpoint_step < 1000
+    assert stopped.checkpoint_step == 30
     result = invoke("load", run, "--resume")
     assert result.exit_code == 0, result.output
     assert_same_test(read_load(run / "load.h5"), read_load(loaded_run / "load.h5"))

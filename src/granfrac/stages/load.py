@@ -148,15 +148,6 @@ def _peak_fields(test: Test, strain: float, stress: float, stop_drop: float) -> 
     return fields
 
 
-def _quiet_step(engine: Engine) -> bool:
-    """True if a checkpoint written after this step leaves the run as it is: with persistent
-    contacts the engine runs a full narrow phase after a checkpoint (as a resumed run does), so
-    one by time or signal, which an uninterrupted run may not take at that step, waits for a
-    step after which a full pass is due anyway (a few steps). Engines without persistent
-    contacts (no ``full_pass_due``) detect in full every step: any step is quiet."""
-    return getattr(engine, "full_pass_due", True)
-
-
 def _signal_name(stop: StopRequest) -> str:
     """``SIGINT`` or ``SIGTERM`` (the stop reason of an interrupted run), "" if none came."""
     return signal.Signals(stop.signum).name if stop else ""
@@ -425,8 +416,7 @@ def _load(parent: Path, progress: Progress, resume: bool, out: Path | None,
                     break
             if step % loading.snapshot_every == 0:
                 test.snapshots.append(_snapshot(engine, test))
-            if (step % loading.checkpoint_every == 0
-                    or (checkpoints.due() or stop) and _quiet_step(engine)):
+            if step % loading.checkpoint_every == 0 or checkpoints.due() or stop:
                 test.wall_time = time.perf_counter() - started
                 _write(path, engine, test, config.to_yaml(), bonded.seed, bonds_path,
                        "interrupted" if stop else "running", _signal_name(stop),
