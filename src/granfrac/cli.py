@@ -10,13 +10,14 @@ from __future__ import annotations
 import importlib
 import importlib.util
 import os
+import signal
 import sys
 from pathlib import Path
 
 import click
 
 from granfrac import __version__
-from granfrac.errors import GranfracError, InputFileError
+from granfrac.errors import GranfracError, InputFileError, Interrupted
 
 # Each command, in the order of the pipeline, and the module whose ``run`` it calls.
 _MODULES = {
@@ -27,6 +28,7 @@ _MODULES = {
     "run": "granfrac.stages.pipeline",
     "sweep": "granfrac.sweep",
     "export": "granfrac.export",
+    "status": "granfrac.status",
 }
 
 RUNS = Path("runs")
@@ -51,15 +53,19 @@ class _Commands(click.Group):
     def invoke(self, ctx: click.Context):
         try:
             return super().invoke(ctx)
+        except Interrupted as err:
+            click.echo(str(err), err=True)
+            ctx.exit(err.exit_code)
         except GranfracError as err:
             if ctx.params.get("debug"):
                 raise
             click.echo(f"error: {err}", err=True)
             ctx.exit(err.exit_code)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as err:
+            # SIGINT, or SIGTERM (stages.interrupt.Terminated), where no stage loop caught it.
             click.echo("interrupted: the files written so far are complete; nothing half-written "
                        "is left", err=True)
-            ctx.exit(130)
+            ctx.exit(128 + getattr(err, "signum", signal.SIGINT))
 
 
 def _available(command: str) -> bool:
@@ -101,17 +107,25 @@ _branch_option = click.option("--out", type=click.Path(file_okay=False, path_typ
                                    "of) the files it needs; RUN_DIR is left as it is.")
 
 
+_dry_run_option = click.option("--dry-run", is_flag=True,
+                               help="Print the estimate of memory and time per step, and stop.")
+
+
 @cli.command()
 @_config_argument
 @_out_option
 @_set_option
-def pack(config: Path, out: Path | None, overrides: tuple[str, ...]) -> None:
+@_dry_run_option
+def pack(config: Path, out: Path | None, overrides: tuple[str, ...], dry_run: bool) -> None:
     """Pack grains: CONFIG.yaml -> RUN_DIR/pack.h5.
 
     Deposit discs under gravity, turn them into polygons, compact them to the target solid
     fraction, smooth the top and bottom faces and rescale to unit mean diameter and mass.
+    Refused (exit 2) if the packing needs more memory than the machine has.
     """
     cfg = _load_config(config, overrides)
+    if _size_up(lambda r: r.estimate_config(cfg), ("pack",), dry_run):
+        return
     _run(lambda progress: _stage("pack").run(cfg, out or RUNS / cfg.name, progress))
 
 
@@ -147,6 +161,7 @@ def load(run_dir: Path | None, resume: bool, out: Path | None,
     --resume: branch with --out instead.
     """
     run_dir = _pick_run_dir(run_dir)
+    _size_up(lambda r: r.estimate_run_dir(run_dir, overrides), ("load",), False)
     _run(lambda progress: _stage("load").run(run_dir, progress, resume=resume, out=out,
                                              overrides=overrides))
 
@@ -163,9 +178,15 @@ def report(run_dir: Path | None) -> None:
 @_config_argument
 @_out_option
 @_set_option
-def run(config: Path, out: Path | None, overrides: tuple[str, ...]) -> None:
-    """pack, bond, load and report in one go: CONFIG.yaml -> RUN_DIR/."""
+@_dry_run_option
+def run(config: Path, out: Path | None, overrides: tuple[str, ...], dry_run: bool) -> None:
+    """pack, bond, load and report in one go: CONFIG.yaml -> RUN_DIR/.
+
+    Refused (exit 2) if a stage needs more memory than the machine has.
+    """
     cfg = _load_config(config, overrides)
+    if _size_up(lambda r: r.estimate_config(cfg), ("pack", "load"), dry_run):
+        return
     _run(lambda progress: _stage("run").run(cfg, out or RUNS / cfg.name, progress))
 
 
@@ -193,6 +214,35 @@ def export(run_dir: Path | None, fmt: str) -> None:
     _run(lambda progress: _stage("export").run(run_dir, fmt, progress))
 
 
+@cli.command()
+@_run_dir_argument
+@click.option("--json", "as_json", is_flag=True, help="Print JSON, for scripts.")
+def status(run_dir: Path | None, as_json: bool) -> None:
+    """Where a run stands: the stages done, the load's status (running, finished, failed,
+    interrupted, or stopped when its process was killed), steps, strain, peak so far, last
+    checkpoint and its age, the config keys that differ from the defaults."""
+    run_dir = _pick_run_dir(run_dir)
+    click.echo(_stage("status").run(run_dir, as_json))
+
+
+def _size_up(estimate, stages: tuple[str, ...], dry_run: bool) -> bool:
+    """Print the estimates of granfrac.resources (``estimate(resources)``: a list), on stdout
+    for a dry run, on stderr before work; ConfigError (exit 2) if one of ``stages`` needs more
+    memory than the machine has. Returns ``dry_run``. Unreadable run files are left to the
+    stage, which names them."""
+    from granfrac import resources
+
+    try:
+        estimates = estimate(resources)
+    except InputFileError:
+        return dry_run
+    machine = resources.machine_memory()
+    for item in estimates:
+        click.echo(f"estimate, {item.line(machine)}", err=not dry_run)
+    resources.check([item for item in estimates if item.stage in stages], machine)
+    return dry_run
+
+
 def _load_config(path: Path, overrides: tuple[str, ...]):
     from granfrac.config import load_config
 
@@ -206,9 +256,10 @@ def _stage(command: str):
 def _run(call) -> None:
     """Call a stage with a progress reporter on stderr; print the path it wrote."""
     from granfrac.progress import make_reporter
+    from granfrac.stages.interrupt import terminate_as_interrupt
 
     _show_warnings()
-    with make_reporter(sys.stderr) as progress:
+    with terminate_as_interrupt(), make_reporter(sys.stderr) as progress:
         path = call(progress)
     click.echo(str(path))
 
