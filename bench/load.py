@@ -23,7 +23,8 @@ import granfrac.nscd.engine as engine_module
 from granfrac.config import load_config
 from granfrac.progress import null_progress
 from granfrac.stages import pack
-from granfrac.stages.load import Test, drive_walls, load_scene, resume_state
+from granfrac.stages.labtests import drive_walls
+from granfrac.stages.load import Test, load_scene, resume_state
 from timing import Timer, timed_kernels
 
 ROOT = Path(__file__).resolve().parent.parent

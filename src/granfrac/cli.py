@@ -26,6 +26,7 @@ _MODULES = {
     "report": "granfrac.report",
     "run": "granfrac.stages.pipeline",
     "sweep": "granfrac.sweep",
+    "calibrate": "granfrac.calibrate",
     "export": "granfrac.export",
 }
 
@@ -181,6 +182,40 @@ def sweep(sweep_file: Path, workers: int | None, scheduler: str | None) -> None:
     if workers is not None and scheduler is not None:
         raise click.UsageError("give --workers or --scheduler, not both")
     _run(lambda progress: _stage("sweep").run(sweep_file, workers, scheduler, progress))
+
+
+def _fractions(ctx, param, value: str) -> tuple[float, ...]:
+    try:
+        return tuple(float(part) for part in value.split(","))
+    except ValueError:
+        raise click.BadParameter(f"{value!r}: expected numbers separated by commas, e.g. "
+                                 "0.1,0.2,0.3") from None
+
+
+@cli.command()
+@_config_argument
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), metavar="OUT",
+              help="Output folder [default: runs/<name>_calibration].")
+@_set_option
+@click.option("--fractions", default="0.1,0.2,0.3", show_default=True, callback=_fractions,
+              help="Confining stresses of the biaxial tests, as fractions of the UCS.")
+@click.option("--diameter", type=click.FloatRange(min=0, min_open=True),
+              help="Diameter of the Brazilian disc, in d [default: min(W, H) - 1].")
+@click.option("--workers", type=click.IntRange(min=1), help="Local Dask workers.")
+@click.option("--scheduler", metavar="ADDRESS", help="Address of a running Dask scheduler.")
+def calibrate(config: Path, out: Path | None, overrides: tuple[str, ...],
+              fractions: tuple[float, ...], diameter: float | None, workers: int | None,
+              scheduler: str | None) -> None:
+    """The laboratory tests of one packing: CONFIG.yaml -> OUT/calibration.json and .png.
+
+    Uniaxial and Brazilian tests, then biaxial tests at confining stresses that are fractions
+    of the UCS, each a run on Dask; UCS, BTS, UCS/BTS, E_M, Poisson's ratio and the
+    Mohr-Coulomb envelope (c, friction angle, R^2).
+    """
+    if workers is not None and scheduler is not None:
+        raise click.UsageError("give --workers or --scheduler, not both")
+    _run(lambda progress: _stage("calibrate").run(config, out, fractions, diameter, workers,
+                                                  scheduler, progress, overrides))
 
 
 @cli.command()

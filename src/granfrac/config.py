@@ -97,6 +97,33 @@ class Loading(_Section):
     checkpoint_every: int = Field(20000, ge=1)
 
 
+class LabTest(_Section):
+    """Which laboratory test the load stage runs (docs/model.md, "The laboratory tests").
+
+    ``confining_stress`` (σ3, in units of E) belongs to the biaxial test, which needs it;
+    ``diameter`` (D, in d) to the Brazilian one, null for the largest disc the sample holds
+    with a margin of one grain (stages.labtests.brazilian).
+    """
+
+    kind: Literal["uniaxial", "brazilian", "biaxial"] = "uniaxial"
+    confining_stress: float | None = Field(None, gt=0)
+    diameter: float | None = Field(None, gt=0)
+
+    @model_validator(mode="after")
+    def _keys_of_the_kind(self) -> "LabTest":
+        if self.confining_stress is not None and self.kind != "biaxial":
+            raise ValueError(f"test.confining_stress = {self.confining_stress!r}: a confining "
+                             f"stress belongs to test.kind = 'biaxial', not {self.kind!r} (set "
+                             f"test.kind: biaxial, or leave test.confining_stress out)")
+        if self.confining_stress is None and self.kind == "biaxial":
+            raise ValueError("test.kind = 'biaxial' needs test.confining_stress (σ3 / E, a "
+                             "number > 0)")
+        if self.diameter is not None and self.kind != "brazilian":
+            raise ValueError(f"test.diameter = {self.diameter!r}: a diameter belongs to "
+                             f"test.kind = 'brazilian', not {self.kind!r}")
+        return self
+
+
 class Time(_Section):
     dt: float = Field(0.1, gt=0)
 
@@ -130,6 +157,7 @@ class Config(_Section):
     contact: Contact = Field(default_factory=Contact)
     cohesion: Cohesion = Field(default_factory=Cohesion)
     loading: Loading = Field(default_factory=Loading)
+    test: LabTest = Field(default_factory=LabTest)
     time: Time = Field(default_factory=Time)
     solver: Solver = Field(default_factory=Solver)
     guards: Guards = Field(default_factory=Guards)
@@ -191,7 +219,7 @@ STAGE_KEYS = {
     "pack": ("seed", "particles", "box", "deposit", "compaction", "smoothing", "contact", "time",
              "solver", "guards"),
     "bond": ("cohesion",),
-    "load": ("loading", "solver", "time", "contact", "guards"),
+    "load": ("loading", "test", "solver", "time", "contact", "guards"),
 }
 
 
@@ -343,6 +371,9 @@ def _problem_line(problem: dict) -> tuple[str, str]:
         group = models[len(path)] or Config
         return key, f"{key}: unknown key{_suggestion(group, path, loc[len(path)])}"
     key = ".".join(path)
+    if problem["type"] == "value_error" and models[len(path)] is not None:
+        # A group's own check across its keys: its message names them.
+        return key, problem["msg"].removeprefix("Value error, ")
     field = models[len(path) - 1].model_fields[path[-1]]
     return key, f"{key} = {problem['input']!r}: expected {_allowed(path[-1], field)}"
 

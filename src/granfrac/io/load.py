@@ -9,7 +9,12 @@ Layout, besides the common attributes of every granfrac file:
   SERIES are always there, any other name given to the writer is stored too;
 - ``snapshots/<k>`` (k = 00000, 00001, ... in time order): attrs ``step``, ``time``,
   ``strain`` and the datasets of :class:`Snapshot`;
-- ``checkpoint``: the named arrays the load stage resumes from, attr ``step``.
+- ``checkpoint``: the named arrays the load stage resumes from, attr ``step``;
+- ``specimen`` (tests other than the uniaxial one, stages.labtests): ``specimen/walls/...``, the
+  walls as the test set them; for a specimen cut from the packing (the Brazilian disc) also
+  ``specimen/bodies/...`` and ``specimen/bonds/...`` as in pack.h5 and bonds.h5, and
+  ``specimen/grain_index`` (n,), the pack.h5 row of each of its grains. Snapshots then refer to
+  the specimen's grains and interactions.
 
 The load stage rewrites the whole file at each checkpoint, atomically.
 """
@@ -22,8 +27,12 @@ from pathlib import Path
 import numpy as np
 
 from granfrac.errors import InputFileError
-from granfrac.io.hdf5 import (atomic_write, read_header, read_stage, require, require_attr,
-                              stage_attrs, write_stage_attrs)
+from granfrac.io.bonds import BOND_FIELDS
+from granfrac.io.hdf5 import (atomic_write, read_fields, read_header, read_stage, read_walls,
+                              require, require_attr, stage_attrs, write_fields,
+                              write_stage_attrs, write_walls)
+from granfrac.io.pack import BODY_FIELDS
+from granfrac.state import Bodies, BondSet, Walls
 
 STAGE = "load"
 
@@ -62,6 +71,17 @@ class Snapshot:
 
 
 @dataclass
+class Specimen:
+    """What a test loads when it is not the bond stage's sample as it is: its walls and, for a
+    specimen cut from the packing, its grains, bonds and their rows in pack.h5."""
+
+    walls: Walls
+    bodies: Bodies | None = None
+    bonds: BondSet | None = None
+    grain_index: np.ndarray | None = None
+
+
+@dataclass
 class LoadFile:
     """The content of a load.h5 file; ``checkpoint`` is None when the file holds none."""
 
@@ -72,6 +92,7 @@ class LoadFile:
     config_yaml: str
     seed: int
     checkpoint_step: int | None = None
+    specimen: Specimen | None = None
 
 
 def write_load(
@@ -83,6 +104,7 @@ def write_load(
     seed: int,
     parent: str | Path | None,
     attrs: dict,
+    specimen: Specimen | None = None,
 ) -> Path:
     """Write a whole load.h5 atomically; the checkpoint's ``step`` is ``attrs["steps"]``.
 
@@ -107,6 +129,8 @@ def write_load(
             group.attrs["step"] = int(attrs["steps"])
             for name, values in checkpoint.items():
                 group.create_dataset(name, data=np.asarray(values))
+        if specimen is not None:
+            _write_specimen(h5.create_group("specimen"), specimen)
     return path
 
 
@@ -126,9 +150,10 @@ def read_load(path: str | Path) -> LoadFile:
             group = h5["checkpoint"]
             checkpoint = {name: group[name][()] for name in group}
             checkpoint_step = int(require_attr(group, "step"))
+        specimen = _read_specimen(h5["specimen"]) if "specimen" in h5 else None
     return LoadFile(series=series, snapshots=snapshots, checkpoint=checkpoint, attrs=attrs,
                     config_yaml=header.config_yaml, seed=int(header.seed),
-                    checkpoint_step=checkpoint_step)
+                    checkpoint_step=checkpoint_step, specimen=specimen)
 
 
 def _check(series: dict[str, np.ndarray], attrs: dict) -> None:
@@ -174,3 +199,23 @@ def _read_snapshot(group) -> Snapshot:
     values = {name: require_attr(group, name) for name in _SNAPSHOT_ATTRS}
     values.update({name: require(group, name)[()] for name in _SNAPSHOT_DTYPES})
     return Snapshot(**values)
+
+
+def _write_specimen(group, specimen: Specimen) -> None:
+    write_walls(group, specimen.walls)
+    if specimen.bodies is not None:
+        write_fields(group.create_group("bodies"), specimen.bodies, BODY_FIELDS)
+        write_fields(group.create_group("bonds"), specimen.bonds, BOND_FIELDS)
+        group.create_dataset("grain_index", data=np.asarray(specimen.grain_index, np.int64))
+
+
+def _read_specimen(group) -> Specimen:
+    walls = read_walls(group)
+    if "bodies" not in group:
+        return Specimen(walls=walls)
+    arrays = read_fields(group["bodies"], BODY_FIELDS)
+    n = len(arrays["center"])
+    bodies = Bodies(**arrays, velocity=np.zeros((n, 2)), omega=np.zeros(n))
+    bonds = BondSet(**read_fields(require(group, "bonds"), BOND_FIELDS))
+    return Specimen(walls=walls, bodies=bodies, bonds=bonds,
+                    grain_index=require(group, "grain_index")[()])

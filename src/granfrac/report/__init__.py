@@ -2,13 +2,16 @@
 
 ``run(run_dir)`` reads ``pack.h5``, ``bonds.h5`` and ``load.h5`` and writes into
 ``run_dir/report/``: ``stress_strain.png`` (the paper's Fig. 4a), ``broken_maps.png``
-(Fig. 4b), ``orientations.png`` (Fig. 3) and ``summary.json``. summary.json is written last, so
+(Fig. 4b), ``orientations.png`` (Fig. 3), for a Brazilian test ``force_displacement.png``, and
+``summary.json``. A test on a specimen cut from the packing (load.h5's ``specimen``) is drawn
+with the specimen's grains and bonds. summary.json is written last, so
 that its presence means the report is complete. Its warnings (a test loaded too fast to be
 quasi-static) also go to the ``granfrac`` logger, which the command line prints.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from pathlib import Path
 
@@ -43,21 +46,41 @@ def run(run_dir: str | Path, progress: Progress = null_progress) -> Path:
     summary = summarize(pack, bonds, load)
     for warning in summary["warnings"]:
         logger.warning(warning)
+    bodies, bonds = tested_sample(pack, bonds, load)
     stages = select_stages(load.series, load.snapshots)
-    _draw_curve(load.series, stages, summary["contact_state"], out / "stress_strain.png")
+    kind = summary["test"]["kind"]
+    _draw_curve(load.series, stages, summary["contact_state"], kind, out / "stress_strain.png")
+    if kind == "brazilian":
+        figures.plot_force_displacement(load.series, summary["test"],
+                                        out / "force_displacement.png")
     progress("report", 1, 4)
-    _draw_maps(pack.bodies, bonds, load, stages, out / "broken_maps.png")
+    _draw_maps(bodies, bonds, load, stages, out / "broken_maps.png")
     progress("report", 2, 4)
-    _draw_orientations(pack.bodies, bonds.bonds, load.snapshots, out / "orientations.png")
+    _draw_orientations(bodies, bonds.bonds, load.snapshots, out / "orientations.png")
     progress("report", 3, 4)
     write_summary(summary, out / "summary.json")
     progress("report", 4, 4)
     return out
 
 
-def _draw_curve(series: dict, stages: list, contact_state: dict, path: Path) -> None:
+def tested_sample(pack, bonds, load):
+    """(bodies, BondsFile) of the sample the test loaded: the packing's grains and bonds.h5,
+    with the walls and, for a specimen cut from the packing, the grains and bonds that
+    load.h5 stores (io.load)."""
+    specimen = load.specimen
+    if specimen is None:
+        return pack.bodies, bonds
+    if specimen.bodies is None:
+        return pack.bodies, dataclasses.replace(bonds, walls=specimen.walls)
+    return specimen.bodies, dataclasses.replace(bonds, bonds=specimen.bonds,
+                                                walls=specimen.walls)
+
+
+def _draw_curve(series: dict, stages: list, contact_state: dict, kind: str,
+                path: Path) -> None:
     fit = fit_young_modulus(series["strain"], axial_stress(series))
-    figures.plot_stress_strain(series, fit, stages, contact_state, path)
+    figures.plot_stress_strain(series, fit, stages, contact_state, path,
+                               title=figures.CURVE_TITLES[kind])
 
 
 def _draw_maps(bodies, bonds, load, stages: list, path: Path) -> None:

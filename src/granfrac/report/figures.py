@@ -32,9 +32,18 @@ def save(fig: Figure, path: Path) -> Path:
     return path
 
 
+# The title of the stress–strain figure of each kind of test (summary.json's test.kind).
+CURVE_TITLES = {
+    "uniaxial": "Uniaxial compression: stress–strain curve (I–IV: maps of broken interactions)",
+    "biaxial": "Biaxial compression: axial stress σ1 against axial strain (I–IV: maps)",
+    "brazilian": "Brazilian test: splitting stress 2F/(πD) against displacement / D "
+                 "(I–IV: maps)",
+}
+
+
 def plot_stress_strain(
     series: dict[str, np.ndarray], fit: ModulusFit, stages: list[Stage], contact_state: dict,
-    path: Path,
+    path: Path, title: str = CURVE_TITLES["uniaxial"],
 ) -> Path:
     """Axial stress against strain with the share of broken interactions (paper's Fig. 4a).
 
@@ -74,7 +83,6 @@ def plot_stress_strain(
 
     handles = ax.get_legend_handles_labels()[0] + share.get_legend_handles_labels()[0]
     ax.legend(handles=handles, loc="upper left", fontsize="small", framealpha=0.9)
-    title = "Uniaxial compression: stress–strain curve (I–IV: maps of broken interactions)"
     caption = contact_state_line(contact_state)
     if caption is None:
         ax.set_title(title)
@@ -188,6 +196,94 @@ def rose_shares(angle: np.ndarray) -> np.ndarray:
     counts, _ = np.histogram(theta, bins=ROSE_BINS, range=(0.0, np.pi))
     total = counts.sum()
     return counts / total if total else counts.astype(np.float64)
+
+
+def plot_force_displacement(series: dict[str, np.ndarray], test: dict, path: Path) -> Path:
+    """The platen force F (per unit thickness, in E d) against the platen displacement (in d)
+    of a Brazilian test, with the peak and BTS = 2 F_peak / (π D).
+
+    series : load.h5's (``force``, ``strain`` = displacement / D, ``broken_fraction``).
+    test : summary.json's ``test`` (diameter, peak_force, tensile_strength).
+    """
+    displacement = np.asarray(series["strain"]) * test["diameter"]
+    fig = Figure(figsize=(8.0, 5.5), layout="constrained")
+    ax = fig.add_subplot()
+    ax.plot(displacement, series["force"], color=BLUE, lw=1.6, label="platen force (mean)")
+    ax.plot(test["peak_displacement"], test["peak_force"], "o", color=RED, ms=7,
+            label=f"peak: F = {test['peak_force']:.3g}, BTS = 2F/(πD) = "
+                  f"{test['tensile_strength']:.3g} E")
+    ax.set_xlabel("platen displacement / d")
+    ax.set_ylabel("platen force F / (E d) per unit thickness")
+    ax.set_xlim(left=0.0)
+    ax.set_ylim(bottom=0.0)
+    ax.grid(alpha=0.3)
+    share = ax.twinx()
+    share.plot(displacement, 100.0 * np.asarray(series["broken_fraction"]), color=GREEN,
+               ls="--", lw=1.4)
+    share.set_ylabel("broken cohesive interactions (%)", color=GREEN)
+    share.tick_params(axis="y", colors=GREEN)
+    share.set_ylim(bottom=0.0)
+    ax.legend(loc="upper left", fontsize="small")
+    ax.set_title(f"Brazilian test: disc of D = {test['diameter']:.3g} d, {test['n_grains']} "
+                 f"grains, flats of 2α = {np.degrees(test['flat_angle']):.0f}°")
+    return save(fig, path)
+
+
+def plot_calibration(calibration: dict, curves: dict[str, tuple], path: Path) -> Path:
+    """The calibration of ``granfrac calibrate``: (a) each test's curve, (b) the Mohr circles
+    at failure, the fitted Mohr–Coulomb envelope and the numbers of calibration.json.
+
+    calibration : calibration.json's content. curves : {test: (strain, stress)}, the stress
+    being the axial stress (uniaxial), the deviator (biaxial) or 2F/(πD) (Brazilian).
+    """
+    fig = Figure(figsize=(13.0, 5.6), layout="constrained")
+    ax, mohr = fig.subplots(1, 2)
+    for n, (name, (strain, stress)) in enumerate(curves.items()):
+        ax.plot(strain, stress, color=f"C{n}", lw=1.2, label=name)
+    ax.set_xlabel("axial strain ε (Brazilian: displacement / D)")
+    ax.set_ylabel("σ / E (uniaxial σ1, biaxial σ1 − σ3, Brazilian 2F/(πD))")
+    ax.set_xlim(left=0.0)
+    ax.set_ylim(bottom=0.0)
+    ax.grid(alpha=0.3)
+    if curves:
+        ax.legend(fontsize="small")
+    ax.set_title("(a) the tests")
+
+    phi = np.linspace(0.0, np.pi, 100)
+    top = 0.0
+    for n, circle in enumerate(calibration["circles"]):
+        centre = 0.5 * (circle["sigma_1"] + circle["sigma_3"])
+        radius = 0.5 * (circle["sigma_1"] - circle["sigma_3"])
+        mohr.plot(centre + radius * np.cos(phi), radius * np.sin(phi), color=f"C{n}",
+                  label=f"{circle['test']}: σ3 = {circle['sigma_3']:.3g}")
+        top = max(top, circle["sigma_1"])
+    envelope = calibration["mohr_coulomb"]
+    lines = [f"UCS = {_number(calibration['ucs'])} E", f"BTS = {_number(calibration['bts'])} E",
+             f"UCS/BTS = {_number(calibration['ucs_over_bts'])}",
+             f"E_M = {_number(calibration['young_modulus'])} E",
+             f"ν = {_number(calibration['poisson_ratio'])}"]
+    if envelope and "cohesion" in envelope:
+        sigma = np.linspace(-envelope["cohesion"] / np.tan(envelope["friction_angle"]), top, 2)
+        mohr.plot(sigma, envelope["cohesion"] + sigma * np.tan(envelope["friction_angle"]),
+                  color="black", ls="--", label="Mohr–Coulomb envelope")
+        r2 = "–" if envelope["r2"] is None else f"{envelope['r2']:.3f}"
+        lines += [f"c = {envelope['cohesion']:.3g} E", f"φ_f = {envelope['friction_angle_deg']:.1f}°",
+                  f"R² = {r2}"]
+    if calibration["bts"] is not None:
+        mohr.axvline(-calibration["bts"], color=RED, ls=":", label="−BTS (tension)")
+    mohr.text(0.02, 0.97, "\n".join(lines), transform=mohr.transAxes, va="top", fontsize="small",
+              bbox=dict(facecolor="white", alpha=0.9, edgecolor="0.7"))
+    mohr.set_aspect("equal", adjustable="datalim")
+    mohr.set_xlabel("normal stress σ / E (compression positive)")
+    mohr.set_ylabel("shear stress τ / E")
+    mohr.grid(alpha=0.3)
+    mohr.legend(fontsize="x-small", loc="lower right")
+    mohr.set_title("(b) Mohr circles at failure and the envelope")
+    return save(fig, path)
+
+
+def _number(value) -> str:
+    return "–" if value is None else f"{value:.3g}"
 
 
 # Axis names of the keys that sweeps usually vary; any other key is shown as written.

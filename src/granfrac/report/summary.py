@@ -14,9 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
+from granfrac.cohesion.parameters import mean_coordination
 from granfrac.config import config_from_yaml_text
 from granfrac.curve import axial_stress, peak_index, quasi_static_mismatch, quasi_static_warning
 from granfrac.report.fit import fit_young_modulus
+from granfrac.report.labtests import test_summary
 
 # The stages of the broken-interaction maps (the paper's Fig. 4b), each a window of the curve in
 # which a snapshot must lie to show it, s = ε / ε_peak its strain as a share of the peak strain:
@@ -77,7 +79,10 @@ def run_warnings(load) -> list[str]:
 
 
 def summarize(pack, bonds, load) -> dict:
-    """Every key of summary.json (DESIGN §5) from a run's PackFile, BondsFile and LoadFile."""
+    """Every key of summary.json (DESIGN §5) from a run's PackFile, BondsFile and LoadFile,
+    and ``test``, the numbers of its laboratory test (report.labtests). For a specimen cut
+    from the packing (a Brazilian disc) ``n_particles`` and ``coordination`` are the
+    specimen's (load.h5)."""
     series = load.series
     strain = np.asarray(series["strain"])
     stress = axial_stress(series)
@@ -85,9 +90,9 @@ def summarize(pack, bonds, load) -> dict:
     i_peak = peak_index(stress)
     fit = fit_young_modulus(strain, stress)
     return {
-        "n_particles": int(pack.attrs["n_particles"]),
+        "n_particles": int(load.attrs["n_particles"]),
         "solid_fraction": float(pack.attrs["solid_fraction"]),
-        "coordination": float(bonds.attrs["coordination"]),
+        "coordination": _coordination(bonds, load),
         "young_modulus": fit.slope,
         "peak_stress": float(stress[i_peak]),
         "peak_strain": float(strain[i_peak]),
@@ -105,7 +110,16 @@ def summarize(pack, bonds, load) -> dict:
         "contact_state": contact_state(bonds.attrs),
         "affine_modulus": _optional_float(bonds.attrs.get("affine_modulus")),
         "warnings": run_warnings(load),
+        "test": test_summary(series, load.attrs),
     }
+
+
+def _coordination(bonds, load) -> float:
+    """Mean bonds per grain of the sample tested: bonds.h5's, or the specimen's of load.h5."""
+    specimen = load.specimen
+    if specimen is None or specimen.bonds is None:
+        return float(bonds.attrs["coordination"])
+    return mean_coordination(specimen.bonds, specimen.bodies.n)
 
 
 def write_summary(summary: dict, path: Path) -> Path:

@@ -1,7 +1,8 @@
-"""The load stage (DESIGN §4, the paper's §3.2): uniaxial compression until fracture -> load.h5.
+"""The load stage (DESIGN §4, the paper's §3.2): compression until fracture -> load.h5.
 
-Bottom wall fixed, top wall moving down at ``loading.velocity``, no gravity, lateral walls
-removed by the bond stage. Every ``record_every`` steps a record of the series; every
+The test is ``test.kind`` (stages.labtests): by default the paper's uniaxial test, bottom wall
+fixed, top wall moving down at ``loading.velocity``, no gravity, lateral walls removed by the
+bond stage; or a Brazilian disc, or a biaxial test under a confining stress. Every ``record_every`` steps a record of the series; every
 ``snapshot_every`` steps, at the record of largest stress and at the stop a snapshot; every
 ``checkpoint_every`` steps the whole file is rewritten atomically with a checkpoint from which
 ``--resume`` continues bit for bit. The test stops when the stress has fallen below
@@ -33,8 +34,8 @@ from granfrac.progress import Progress
 from granfrac.stages import bond as bond_stage
 from granfrac.stages.branch import branch_folder, stored_config
 from granfrac.stages.guards import check_step
-from granfrac.stages.sample import box_size
-from granfrac.state import WALL_BOTTOM, WALL_TOP
+from granfrac.stages.labtests import make_test
+from granfrac.state import WALL_TOP
 
 
 logger = logging.getLogger(__name__)
@@ -102,22 +103,22 @@ def _strain(engine: Engine, test: Test) -> float:
     return (test.top0 - engine.q[engine.n_bodies + WALL_TOP, 1]) / test.height
 
 
-def _record(engine: Engine, test: Test, stats: StepStats, energy: float) -> tuple[float, float]:
-    """Append one record of the series; return (strain, stress)."""
-    force = engine.wall_normal_forces()
-    stress_top = force[WALL_TOP] / test.width
-    stress_bottom = force[WALL_BOTTOM] / test.width
+def _record(engine: Engine, test: Test, stats: StepStats, energy: float,
+            lab) -> tuple[float, float]:
+    """Append one record of the series, with the stresses and series of the lab test ``lab``;
+    return (strain, the stress its stop criterion follows)."""
+    measures = lab.measures(engine)
     strain = _strain(engine, test)
     n_bonds = max(engine.bonds.n, 1)
-    values = dict(step=engine.step_count, time=engine.time, strain=strain, stress_top=stress_top,
-                  stress_bottom=stress_bottom, broken_fraction=engine.n_broken / n_bonds,
+    values = dict(step=engine.step_count, time=engine.time, strain=strain, **measures,
+                  broken_fraction=engine.n_broken / n_bonds,
                   n_broken=engine.n_broken, kinetic_energy=energy, iterations=stats.iterations,
                   residual=stats.residual, n_contacts=stats.n_contacts)
     values.update(engine.energy)
     values["energy_closure"] = energy_closure(engine.energy, energy, test.kinetic0)
     for name, value in values.items():
         test.records.setdefault(name, []).append(float(value))
-    return strain, 0.5 * (stress_top + stress_bottom)
+    return strain, lab.control_stress(measures)
 
 
 def energy_closure(terms: dict, kinetic: float, kinetic0: float) -> float:
@@ -191,17 +192,17 @@ def _restore(engine: Engine, checkpoint: dict[str, np.ndarray], test: Test) -> N
 
 
 def _write(path: Path, engine: Engine, test: Test, config_yaml: str, seed: int, parent: Path,
-           status: str, stop_reason: str, overrides: list[str]) -> None:
+           status: str, stop_reason: str, overrides: list[str], lab) -> None:
     steps = engine.step_count
     attrs = dict(n_particles=engine.n_bodies, sample_width=test.width,
                  sample_height=test.height, status=status, stop_reason=stop_reason, steps=steps,
                  wall_time_s=test.wall_time, non_converged_steps=test.non_converged,
                  mean_iterations=test.sum_iterations / max(steps, 1),
                  max_residual=test.max_residual, n_interactions=engine.bonds.n,
-                 overrides=overrides)
+                 overrides=overrides, **lab.attrs())
     series = {name: np.array(values) for name, values in test.records.items()}
     write_load(path, series, all_snapshots(test), _checkpoint(engine, test), config_yaml, seed,
-               parent, attrs)
+               parent, attrs, lab.specimen)
 
 
 def mark_failed(path: Path, parent: Path, err: SimulationError) -> None:
@@ -210,7 +211,7 @@ def mark_failed(path: Path, parent: Path, err: SimulationError) -> None:
     stored = read_load(path)
     attrs = dict(stored.attrs, status="failed", stop_reason=str(err))
     write_load(path, stored.series, stored.snapshots, stored.checkpoint, stored.config_yaml,
-               stored.seed, parent, attrs)
+               stored.seed, parent, attrs, stored.specimen)
 
 
 def resume_state(path: Path, engine: Engine, test: Test, snapshot_every: int) -> None:
@@ -247,9 +248,11 @@ def _resumable(path: Path) -> Path:
 @dataclass
 class LoadScene:
     """The bonded sample of a run folder, ready to load: its engine, its config (the one
-    stored in bonds.h5 with the ``--set`` ``overrides``) and where it came from."""
+    stored in bonds.h5 with the ``--set`` ``overrides``), the lab test (stages.labtests) the
+    engine was built for and where it came from."""
 
     engine: Engine
+    lab: object
     config: Config
     pack: PackFile
     bonded: BondsFile
@@ -259,8 +262,9 @@ class LoadScene:
 
 def load_scene(run_dir: Path, progress: Progress, overrides: Sequence[str] = ()) -> LoadScene:
     """The engine of ``run_dir``'s bonded sample (bonding it first, with ``overrides``, if
-    bonds.h5 is missing), with the run's step parameters and energy tracking, its walls at
-    rest. ``overrides``: ``--set`` strings of keys of ``config.branch_keys("load")``."""
+    bonds.h5 is missing) as its lab test ``test.kind`` sets it up, with the run's step
+    parameters and energy tracking, its walls at rest. ``overrides``: ``--set`` strings of
+    keys of ``config.branch_keys("load")``."""
     bonds_path = run_dir / "bonds.h5"
     if not bonds_path.exists():
         bond_stage.run(run_dir, progress, overrides=overrides)
@@ -274,14 +278,10 @@ def load_scene(run_dir: Path, progress: Progress, overrides: Sequence[str] = ())
                              overrides, "load", source=str(bonds_path))
     params = step_parameters(config, track_energy=True,
                              implicit_bonds=config.cohesion.integration == "implicit")
-    engine = Engine(pack.bodies, bonded.walls, params, bonded.bonds)
-    return LoadScene(engine, config, pack, bonded, bonds_path, list(overrides))
-
-
-def drive_walls(engine: Engine, velocity: float) -> None:
-    """The test's boundary conditions: top wall down at ``velocity``, bottom wall fixed."""
-    engine.set_wall_velocity(WALL_TOP, (0.0, -velocity))
-    engine.set_wall_velocity(WALL_BOTTOM, (0.0, 0.0))
+    lab = make_test(config, pack, bonded)
+    scene = lab.scene
+    engine = Engine(scene.bodies, scene.walls, params, scene.bonds)
+    return LoadScene(engine, lab, config, pack, bonded, bonds_path, list(overrides))
 
 
 def _run_overrides(parent: Path, path: Path, overrides: Sequence[str],
@@ -341,19 +341,19 @@ def run(run_dir: Path, progress: Progress, resume: bool = False, out: Path | Non
     run_dir = branch_folder(parent, out, [name for name in ("pack.h5", "bonds.h5")
                                           if (parent / name).exists()])
     scene = load_scene(run_dir, progress, overrides)
-    engine, config, pack, bonded = scene.engine, scene.config, scene.pack, scene.bonded
+    engine, config, bonded, lab = scene.engine, scene.config, scene.bonded, scene.lab
     bonds_path = scene.bonds_path
     warn_loose_tolerance(config)
     check_explicit_stability(config, engine)
     nb = engine.n_bodies
-    width, height = box_size(pack.walls)
+    width, height = lab.scene.width, lab.scene.height
     test = Test(width=width, height=height, top0=float(engine.q[nb + WALL_TOP, 1]),
                 kinetic0=engine.kinetic_energy())
     path = run_dir / "load.h5"
     loading = config.loading
     if resume:
         resume_state(path, engine, test, loading.snapshot_every)
-    drive_walls(engine, loading.velocity)
+    lab.start(engine)
     max_steps = int(np.ceil(loading.max_strain * height / (loading.velocity * config.time.dt)))
     started = time.perf_counter() - test.wall_time
     stats = None
@@ -362,6 +362,7 @@ def run(run_dir: Path, progress: Progress, resume: bool = False, out: Path | Non
     ours = resume
     try:
         while engine.step_count < max_steps:
+            lab.control(engine)
             stats = engine.step()
             energy = check_step(engine, stats, config.guards, "load")
             test.sum_iterations += stats.iterations
@@ -369,7 +370,7 @@ def run(run_dir: Path, progress: Progress, resume: bool = False, out: Path | Non
             test.non_converged += not stats.converged
             step = engine.step_count
             if step % loading.record_every == 0:
-                strain, stress = _record(engine, test, stats, energy)
+                strain, stress = _record(engine, test, stats, energy, lab)
                 if stress > test.peak_stress:
                     test.peak_stress = stress
                     test.peak_snapshot = _snapshot(engine, test)
@@ -383,19 +384,19 @@ def run(run_dir: Path, progress: Progress, resume: bool = False, out: Path | Non
             if step % loading.checkpoint_every == 0:
                 test.wall_time = time.perf_counter() - started
                 _write(path, engine, test, config.to_yaml(), bonded.seed, bonds_path,
-                       "running", "", scene.overrides)
+                       "running", "", scene.overrides, lab)
                 ours = True
     except SimulationError as err:
         if ours:
             mark_failed(path, bonds_path, err)
         raise
     if stats is not None and engine.step_count % loading.record_every:
-        _record(engine, test, stats, energy)
+        _record(engine, test, stats, energy, lab)
     if not test.snapshots or test.snapshots[-1].step != engine.step_count:
         test.snapshots.append(_snapshot(engine, test))
     test.wall_time = time.perf_counter() - started
     _write(path, engine, test, config.to_yaml(), bonded.seed, bonds_path, "finished",
-           stop_reason, scene.overrides)
+           stop_reason, scene.overrides, lab)
     share = test.non_converged / max(engine.step_count, 1)
     if share > config.guards.max_nonconverged_share:
         logger.warning(

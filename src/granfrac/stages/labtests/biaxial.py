@@ -1,0 +1,107 @@
+"""The biaxial test: lateral walls that hold a confining stress σ3 while the top wall compresses.
+
+Each lateral wall is a body with one degree of freedom, its translation along its normal n, of
+mass M, pushed towards the sample by the force σ3 H per unit thickness (H the current distance
+between the top and bottom walls). It is solved with the contacts, as a grain is (NSCD, the
+Moreau–Jean θ-method of DESIGN Appendix A on the wall's row):
+
+    M (v⁺ − v⁻) = h σ3 H + Σ r_n      (along n; r_n the impulses of the wall's contacts)
+
+The engine takes a wall's prescribed velocity as its velocity at the start of the step, and the
+Gauss–Seidel sweep adds the contacts' impulses to every row of non-zero inverse mass: so the
+wall's row gets the inverse mass 1/M along x (its y and its rotation stay fixed) and
+``control`` sets, before each step, the free velocity v⁻ + h σ3 H / M along n, v⁻ the wall's
+velocity at the end of the previous step. No gain to tune and nothing to go unstable: the wall
+is one more body of the implicit step, stable at any h like the grains.
+
+Measured stress. The force of a wall over a step is its contacts' impulses / h, so the
+momentum balance gives exactly F = σ3 H − M (v⁺ − v⁻) / h: the wall holds σ3 up to its own
+inertia. M is the mass of one layer of grains along the wall, H0 / d grains of mean mass
+(WALL_LAYERS): light enough that it follows the sample (its period against a sample of
+modulus E_M, 2π sqrt(M W / (E_M H)), is about 10 t0 for the demo, against some 10⁴ t0 to the
+peak), heavy enough that its Delassus term is a grain's, so the sweep converges as usual.
+
+Stresses (compression positive, current sizes): σ1 = mean normal force of the top and bottom
+walls / W(t), σ3 = mean normal force of the lateral walls / H(t), with W the distance between
+the lateral walls; axial strain ε = top displacement / H0; volumetric (areal) strain
+ε_v = 1 − W H / (W0 H0), contraction positive. The peak and the stop criterion follow the
+deviator q = σ1 − σ3 (the uniaxial rule on σ1 when σ3 = 0), σ3 the prescribed confining stress.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from granfrac.config import Config
+from granfrac.io.bonds import BondsFile
+from granfrac.io.load import Specimen
+from granfrac.io.pack import PackFile
+from granfrac.nscd.engine import Engine
+from granfrac.stages.labtests import Scene, drive_walls
+from granfrac.stages.sample import box_size
+from granfrac.state import WALL_BOTTOM, WALL_LEFT, WALL_RIGHT, WALL_TOP
+
+LATERAL = (WALL_LEFT, WALL_RIGHT)
+# The mass of a lateral wall, in layers of grains along it (H0 / d grains of mean mass 1).
+WALL_LAYERS = 1.0
+
+
+def lateral_force(sigma_3: float, height: float) -> float:
+    """The confining force per unit thickness on a lateral wall, σ3 H."""
+    return sigma_3 * height
+
+
+class Biaxial:
+    """The bond stage's sample with its lateral walls back, each of mass ``wall_mass`` and
+    pushed by σ3 H; the top and bottom walls as in the uniaxial test."""
+
+    kind = "biaxial"
+
+    def __init__(self, config: Config, pack: PackFile, bonded: BondsFile):
+        width, height = box_size(pack.walls)
+        walls = bonded.walls.copy()
+        walls.point[:] = pack.walls.point
+        walls.active[list(LATERAL)] = True
+        self.scene = Scene(pack.bodies, walls, bonded.bonds, width, height)
+        self.velocity = config.loading.velocity
+        self.sigma_3 = float(config.test.confining_stress)
+        self.wall_mass = WALL_LAYERS * height * float(np.mean(pack.bodies.mass))
+        self.specimen = Specimen(walls=walls)
+
+    def start(self, engine: Engine) -> None:
+        drive_walls(engine, self.velocity)
+        nb = engine.n_bodies
+        for wall in LATERAL:
+            # One degree of freedom: the translation along the normal (x for these walls).
+            engine.inv_m[nb + wall, 0] = 1.0 / self.wall_mass
+
+    def control(self, engine: Engine) -> None:
+        """The free velocity of each lateral wall: v⁻ + h σ3 H / M along its normal."""
+        nb = engine.n_bodies
+        _, height = engine.box_size()
+        push = engine.params.dt * lateral_force(self.sigma_3, height) / self.wall_mass
+        for wall in LATERAL:
+            normal = engine.wall_normal[wall]
+            speed = float(engine.v[nb + wall, :2] @ normal) + push
+            engine.set_wall_velocity(wall, speed * normal)
+
+    def measures(self, engine: Engine) -> dict[str, float]:
+        force = engine.wall_normal_forces()
+        width, height = engine.box_size()
+        values = dict(stress_top=force[WALL_TOP] / width, stress_bottom=force[WALL_BOTTOM] / width,
+                      stress_left=force[WALL_LEFT] / height,
+                      stress_right=force[WALL_RIGHT] / height, width=width, height=height,
+                      volumetric_strain=1.0 - width * height / (self.scene.width
+                                                                * self.scene.height))
+        values["sigma_1"] = 0.5 * (values["stress_top"] + values["stress_bottom"])
+        values["sigma_3"] = 0.5 * (values["stress_left"] + values["stress_right"])
+        return values
+
+    def control_stress(self, values: dict[str, float]) -> float:
+        """The deviator q = σ1 − σ3, with the σ3 the walls hold (the measured one jumps at
+        each burst of breakage, by the walls' inertia, and would add its noise to q)."""
+        return values["sigma_1"] - self.sigma_3
+
+    def attrs(self) -> dict:
+        return dict(test_kind=self.kind, confining_stress=self.sigma_3,
+                    wall_mass=self.wall_mass)
