@@ -4,8 +4,9 @@ Specimen (``brazilian_disc``). The disc of diameter D (``test.diameter``; null: 
 the sample holds with one grain's margin, min(W, H) − 1 d) is centred on the sample. Its grains
 are those whose centre lies inside it; each is cut (shapely) to the circle, drawn as a regular
 RIM_SEGMENTS-gon, so that the rim is smooth as the walls' faces are, then to the band
-``smoothing.depth`` inside the top and bottom of the circle, where the platens bear on flat
-faces, as the pack stage smooths the sample at its walls. A grain that keeps less than
+``smoothing.depth`` inside the highest and lowest points of the cut disc (the top and bottom of
+the circle, unless a pore lies there), where the platens bear on flat faces, as the pack stage
+smooths the sample at its walls. A grain that keeps less than
 ``smoothing.min_area_fraction`` of its area is dropped (pack step 5's rule); discs are kept
 whole. The grains take their cut shapes (new centroid, mass and inertia; body frames aligned
 with the world) and the bonded pairs of bonds.h5 whose two grains are kept are bonded again
@@ -98,23 +99,28 @@ def brazilian_disc(bodies: Bodies, walls: Walls, pairs: np.ndarray, diameter: fl
     y0, y1 = walls.point[WALL_BOTTOM, 1], walls.point[WALL_TOP, 1]
     centre = np.array([0.5 * (x0 + x1), 0.5 * (y0 + y1)])
     rim = shapely.Point(centre).buffer(radius, quad_segs=RIM_SEGMENTS // 4)
-    y_lo, y_hi = centre[1] - radius + flat_depth, centre[1] + radius - flat_depth
     inside = np.flatnonzero(np.linalg.norm(bodies.center - centre, axis=1) < radius)
-    shapes, centers, kept = [], [], []
-    for i in inside:
-        if bodies.kind[i] == DISC:
-            shapes.append(float(bodies.radius_bound[i]))
+    # The rim first; then the flats, ``flat_depth`` inside the disc's highest and lowest points
+    # (a pore may lie where the circle is highest), so that each platen meets a cut face.
+    shapes = {i: float(bodies.radius_bound[i]) if bodies.kind[i] == DISC
+              else clip_to_disc(bodies.world_polygon(i), rim) for i in inside}
+    shapes = {i: shape for i, shape in shapes.items() if shape is not None}
+    low, high = _vertical_extent(shapes, bodies.center)
+    y_lo, y_hi = low + flat_depth, high - flat_depth
+    cuts, centers, kept = [], [], []
+    for i, shape in shapes.items():
+        if np.ndim(shape) == 0:
+            cuts.append(shape)
             centers.append(bodies.center[i])
             kept.append(i)
             continue
-        cut = clip_to_disc(bodies.world_polygon(i), rim)
-        cut = None if cut is None else clip_to_band(cut, y_lo, y_hi)
+        cut = clip_to_band(shape, y_lo, y_hi)
         if cut is None:
             continue
         area, centroid, _ = polygon_properties(cut)
         if area < min_area_fraction * np.pi * bodies.radius_eq[i] ** 2:
             continue
-        shapes.append(cut)
+        cuts.append(cut)
         centers.append(centroid)
         kept.append(i)
     if len(kept) < MIN_GRAINS:
@@ -124,11 +130,19 @@ def brazilian_disc(bodies: Bodies, walls: Walls, pairs: np.ndarray, diameter: fl
             f"is that of a continuous disc, and with fewer grains the ones under the platens "
             f"decide the force); use a larger diameter or a larger packing")
     density = float(bodies.mass[0] / (np.pi * bodies.radius_eq[0] ** 2))
-    disc = bodies_from_shapes(shapes, np.array(centers), 0.0, density)
+    disc = bodies_from_shapes(cuts, np.array(centers), 0.0, density)
     index = np.array(kept, dtype=np.int64)
     platens = box_walls(centre[0] - radius, centre[0] + radius, y_lo, y_hi)
     platens.active[[WALL_LEFT, WALL_RIGHT]] = False
     return disc, platens, _renumber(pairs, index, bodies.n), index
+
+
+def _vertical_extent(shapes: dict, center: np.ndarray) -> tuple[float, float]:
+    """Lowest and highest y of grains given as world polygons or disc radii (by row)."""
+    ys = [center[i, 1] + np.array([-shape, shape]) if np.ndim(shape) == 0 else shape[:, 1]
+          for i, shape in shapes.items()]
+    ys = np.concatenate(ys)
+    return float(ys.min()), float(ys.max())
 
 
 def _renumber(pairs: np.ndarray, index: np.ndarray, n: int) -> np.ndarray:
