@@ -36,8 +36,8 @@ from granfrac.report import figures
 from granfrac.report.labtests import deviator
 from granfrac.report.mohr import fit_envelope
 from granfrac.report.summary import write_summary
-from granfrac.sweep import (SUMMARY, _has_packing, _on_one_thread, _one_line, _packing_task,
-                            make_packing, run_from_packing)
+from granfrac.sweep import (SUMMARY, Packer, Runner, _has_packing, _on_one_thread, _one_line,
+                            _packing_task, dask_client, make_packing, run_from_packing)
 
 FRACTIONS = (0.1, 0.2, 0.3)
 PACK = "pack"
@@ -55,11 +55,13 @@ def test_config(config: Config, kind: str, **keys) -> Config:
 
 def run(config_path: str | Path, out: Path | None = None, fractions: Sequence[float] = FRACTIONS,
         diameter: float | None = None, workers: int | None = None, scheduler: str | None = None,
-        progress: Progress = null_progress, overrides: Sequence[str] = ()) -> Path:
+        progress: Progress = null_progress, overrides: Sequence[str] = (),
+        packer: Packer | None = None, runner: Runner | None = None) -> Path:
     """Run the calibration of ``config_path`` (with ``--set`` ``overrides``); return OUT.
 
-    fractions : the σ3 / UCS of the biaxial tests (three or more, distinct, in (0, 1]).
+    fractions : the σ3 / UCS of the biaxial tests (two or more, distinct, in (0, 1]).
     diameter : the Brazilian disc's (null: its default). workers, scheduler : as for a sweep.
+    packer, runner : as for a sweep (default: the pack stage; bond, load and report).
     Raises ConfigError before anything runs for a bad config or option.
     """
     if workers is not None and scheduler is not None:
@@ -79,45 +81,34 @@ def run(config_path: str | Path, out: Path | None = None, fractions: Sequence[fl
     dirs = {"uniaxial": out / "uniaxial", "brazilian": out / "brazilian"}
     results: dict[str, dict] = {}
 
-    from distributed import Client, LocalCluster
+    with dask_client(workers, scheduler) as client:
+        packed = (pack_dir if _has_packing(pack_dir, base) else
+                  client.submit(_on_one_thread, _packing_task, packer or make_packing, base,
+                                pack_dir, pure=False))
 
-    cluster = None
-    if scheduler is None:
-        cluster = LocalCluster(n_workers=workers or 2, threads_per_worker=1,
-                               dashboard_address=":0")
-    try:
-        with Client(scheduler or cluster) as client:
-            packed = (pack_dir if _has_packing(pack_dir, base) else
-                      client.submit(_on_one_thread, _packing_task, make_packing, base, pack_dir,
-                                    pure=False))
+        def submit(name: str, config: Config):
+            if (dirs[name] / SUMMARY).is_file():
+                return None
+            return client.submit(_on_one_thread, runner or run_from_packing, config,
+                                 dirs[name], packed, pure=False)
 
-            def submit(name: str, config: Config):
-                if (dirs[name] / SUMMARY).is_file():
-                    return None
-                return client.submit(_on_one_thread, run_from_packing, config, dirs[name],
-                                     packed, pure=False)
-
-            futures = {"uniaxial": submit("uniaxial", uniaxial),
-                       "brazilian": submit("brazilian", brazilian)}
-            n_tests = 2 + len(fractions)
-            progress("calibrate", 0, n_tests)
-            _settle("uniaxial", futures, dirs, results)
-            ucs = results["uniaxial"].get("summary", {}).get("peak_stress")
-            if ucs is None:
-                raise SimulationError(f"calibrate: the uniaxial test failed, so the confining "
-                                      f"stresses are unknown: {results['uniaxial']['error']}")
-            progress("calibrate", 1, n_tests, ucs=ucs)
-            for f in fractions:
-                name = f"biaxial_f{f:g}"
-                dirs[name] = out / name
-                futures[name] = submit(name, test_config(base, "biaxial",
-                                                         confining_stress=f * ucs))
-            for k, name in enumerate(n for n in futures if n != "uniaxial"):
-                _settle(name, futures, dirs, results)
-                progress("calibrate", 2 + k, n_tests)
-    finally:
-        if cluster is not None:
-            cluster.close()
+        futures = {"uniaxial": submit("uniaxial", uniaxial),
+                   "brazilian": submit("brazilian", brazilian)}
+        n_tests = 2 + len(fractions)
+        progress("calibrate", 0, n_tests)
+        _settle("uniaxial", futures, dirs, results)
+        ucs = results["uniaxial"].get("summary", {}).get("peak_stress")
+        if ucs is None:
+            raise SimulationError(f"calibrate: the uniaxial test failed, so the confining "
+                                  f"stresses are unknown: {results['uniaxial']['error']}")
+        progress("calibrate", 1, n_tests, ucs=ucs)
+        for f in fractions:
+            name = f"biaxial_f{f:g}"
+            dirs[name] = out / name
+            futures[name] = submit(name, test_config(base, "biaxial", confining_stress=f * ucs))
+        for k, name in enumerate(n for n in futures if n != "uniaxial"):
+            _settle(name, futures, dirs, results)
+            progress("calibrate", 2 + k, n_tests)
     calibration = calibrate(results, out)
     write_summary(calibration, out / "calibration.json")
     _draw(calibration, dirs, out / "calibration.png")

@@ -36,9 +36,10 @@ from __future__ import annotations
 import csv
 import itertools
 import json
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 import yaml
 from pydantic import (BaseModel, ConfigDict, Field, ValidationError, field_validator,
@@ -300,8 +301,37 @@ def _submit(packings: dict[Path, Config], pending: list[PlannedRun], workers: in
             n_runs: int) -> None:
     """Make ``packings`` ({folder: config}) and run ``pending`` as Dask tasks, each run once
     its packing is made; set each run's status and error as it ends."""
+    from distributed import as_completed
+
+    with dask_client(workers, scheduler) as client:
+        # A run's packing folder is the result of its packing's task, if it has one: the
+        # run waits for it, and fails with it.
+        packed = {pack_dir: client.submit(_on_one_thread, _packing_task, packer, config,
+                                          pack_dir, pure=False)
+                  for pack_dir, config in packings.items()}
+        futures = {client.submit(_on_one_thread, runner, planned.config, planned.run_dir,
+                                 packed.get(planned.pack_dir, planned.pack_dir),
+                                 pure=False): planned for planned in pending}
+        n_done, n_failed = n_runs - len(pending), 0
+        progress("sweep", n_done, n_runs, failed=n_failed)
+        for future in as_completed(futures):
+            planned = futures[future]
+            try:
+                future.result()
+                planned.status = STATUS_DONE
+            except Exception as err:  # noqa: BLE001 - any failure of a run is recorded
+                planned.status, planned.error = STATUS_FAILED, _one_line(err)
+                n_failed += 1
+            n_done += 1
+            progress("sweep", n_done, n_runs, failed=n_failed)
+
+
+@contextmanager
+def dask_client(workers: int | None, scheduler: str | None) -> Iterator:
+    """A Dask client of the scheduler at ``scheduler``, or of a local cluster of ``workers``
+    processes (default 2) of one thread each, closed at the end."""
     # Loaded only when there is something to run: a sweep whose runs are all done needs none.
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import Client, LocalCluster
 
     cluster = None
     if scheduler is None:
@@ -310,26 +340,7 @@ def _submit(packings: dict[Path, Config], pending: list[PlannedRun], workers: in
                                dashboard_address=":0")
     try:
         with Client(scheduler or cluster) as client:
-            # A run's packing folder is the result of its packing's task, if it has one: the
-            # run waits for it, and fails with it.
-            packed = {pack_dir: client.submit(_on_one_thread, _packing_task, packer, config,
-                                              pack_dir, pure=False)
-                      for pack_dir, config in packings.items()}
-            futures = {client.submit(_on_one_thread, runner, planned.config, planned.run_dir,
-                                     packed.get(planned.pack_dir, planned.pack_dir),
-                                     pure=False): planned for planned in pending}
-            n_done, n_failed = n_runs - len(pending), 0
-            progress("sweep", n_done, n_runs, failed=n_failed)
-            for future in as_completed(futures):
-                planned = futures[future]
-                try:
-                    future.result()
-                    planned.status = STATUS_DONE
-                except Exception as err:  # noqa: BLE001 - any failure of a run is recorded
-                    planned.status, planned.error = STATUS_FAILED, _one_line(err)
-                    n_failed += 1
-                n_done += 1
-                progress("sweep", n_done, n_runs, failed=n_failed)
+            yield client
     finally:
         if cluster is not None:
             cluster.close()

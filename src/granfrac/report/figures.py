@@ -68,19 +68,8 @@ def plot_stress_strain(
         ax.plot(stage.strain, stage.stress, "o", color=RED, ms=6, zorder=5)
         ax.annotate(stage.label, (stage.strain, stage.stress), textcoords="offset points",
                     xytext=(-6, 8), ha="right", color=RED, fontweight="bold")
-    ax.set_xlabel("axial strain ε")
-    ax.set_ylabel("axial stress σ / E")
-    ax.set_xlim(left=0.0)
-    ax.set_ylim(bottom=0.0)
-    ax.grid(alpha=0.3)
-
-    share = ax.twinx()
-    share.plot(strain, 100.0 * broken_fraction, color=GREEN, ls="--", lw=1.6,
-               label="broken interactions (right axis)")
-    share.set_ylabel("broken cohesive interactions (%)", color=GREEN)
-    share.tick_params(axis="y", colors=GREEN)
-    share.set_ylim(bottom=0.0)
-
+    share = with_broken_share(ax, "axial strain ε", "axial stress σ / E", strain,
+                              broken_fraction)
     handles = ax.get_legend_handles_labels()[0] + share.get_legend_handles_labels()[0]
     ax.legend(handles=handles, loc="upper left", fontsize="small", framealpha=0.9)
     caption = contact_state_line(contact_state)
@@ -89,6 +78,23 @@ def plot_stress_strain(
     else:
         ax.set_title(f"{title}\n{caption}", fontsize="medium")
     return save(fig, path)
+
+
+def with_broken_share(ax, xlabel: str, ylabel: str, x: np.ndarray, broken_fraction) -> object:
+    """Label and frame a curve's axes from 0, and draw the share of broken interactions against
+    the same ``x`` on a right axis, which it returns."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_xlim(left=0.0)
+    ax.set_ylim(bottom=0.0)
+    ax.grid(alpha=0.3)
+    share = ax.twinx()
+    share.plot(x, 100.0 * np.asarray(broken_fraction), color=GREEN, ls="--", lw=1.6,
+               label="broken interactions (right axis)")
+    share.set_ylabel("broken cohesive interactions (%)", color=GREEN)
+    share.tick_params(axis="y", colors=GREEN)
+    share.set_ylim(bottom=0.0)
+    return share
 
 
 def contact_state_line(contact_state: dict) -> str | None:
@@ -212,18 +218,11 @@ def plot_force_displacement(series: dict[str, np.ndarray], test: dict, path: Pat
     ax.plot(test["peak_displacement"], test["peak_force"], "o", color=RED, ms=7,
             label=f"peak: F = {test['peak_force']:.3g}, BTS = 2F/(πD) = "
                   f"{test['tensile_strength']:.3g} E")
-    ax.set_xlabel("platen displacement / d")
-    ax.set_ylabel("platen force F / (E d) per unit thickness")
-    ax.set_xlim(left=0.0)
-    ax.set_ylim(bottom=0.0)
-    ax.grid(alpha=0.3)
-    share = ax.twinx()
-    share.plot(displacement, 100.0 * np.asarray(series["broken_fraction"]), color=GREEN,
-               ls="--", lw=1.4)
-    share.set_ylabel("broken cohesive interactions (%)", color=GREEN)
-    share.tick_params(axis="y", colors=GREEN)
-    share.set_ylim(bottom=0.0)
-    ax.legend(loc="upper left", fontsize="small")
+    share = with_broken_share(ax, "platen displacement / d",
+                              "platen force F / (E d) per unit thickness", displacement,
+                              series["broken_fraction"])
+    handles = ax.get_legend_handles_labels()[0] + share.get_legend_handles_labels()[0]
+    ax.legend(handles=handles, loc="upper left", fontsize="small")
     ax.set_title(f"Brazilian test: disc of D = {test['diameter']:.3g} d, {test['n_grains']} "
                  f"grains, flats of 2α = {np.degrees(test['flat_angle']):.0f}°")
     return save(fig, path)
