@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
@@ -157,3 +158,28 @@ def test_a_config_is_immutable():
 def test_every_shipped_config_validates(path):
     config = load_config(path, [])
     assert config_from_yaml_text(config.to_yaml()) == config
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("test: {kind: uniaxial, confining_stress: 1.0e-3}",
+     "test.confining_stress = 0.001: a confining stress belongs to test.kind = 'biaxial', "
+     "not 'uniaxial'"),
+    ("test: {kind: brazilian, confining_stress: 1.0e-3}",
+     "test.confining_stress = 0.001: a confining stress belongs to test.kind = 'biaxial', "
+     "not 'brazilian'"),
+    ("test: {kind: biaxial}", "test.kind = 'biaxial' needs test.confining_stress"),
+    ("test: {kind: biaxial, confining_stress: 1.0e-3, diameter: 12}",
+     "test.diameter = 12.0: a diameter belongs to"),
+    ("test: {kind: biaxial, confining_stress: -1.0e-3}",
+     "test.confining_stress = -0.001: expected a number or null, confining_stress > 0"),
+    ("test: {kind: triaxial}", "test.kind = 'triaxial': expected one of 'uniaxial', "
+                               "'brazilian', 'biaxial'"),
+])
+def test_the_test_keys_belong_to_their_kind(write_config, text, expected):
+    with pytest.raises(ConfigError, match="cfg.yaml: " + re.escape(expected)):
+        load_config(write_config(f"name: t\n{text}\n"))
+
+
+def test_the_test_keys_default_to_the_uniaxial_test(write_config):
+    test = load_config(write_config("name: t\n")).test
+    assert (test.kind, test.confining_stress, test.diameter) == ("uniaxial", None, None)
