@@ -3,7 +3,9 @@ a user matches to a rock's (DESIGN §6; docs/model.md, "The laboratory tests").
 
 On the packing of CONFIG (made once), as Dask tasks like ``granfrac sweep``'s runs: the
 uniaxial test and the Brazilian test at once, then, once the uniaxial test has given the UCS,
-biaxial tests at confining stresses σ3 = f × UCS for each fraction f (default 0.1, 0.2, 0.3).
+biaxial tests at confining stresses σ3 = f × UCS for each fraction f (default 0.1, 0.2, 0.3),
+each stopped at STRAIN_FACTOR × the uniaxial peak strain if its deviator has not dropped by
+then.
 Each test is a run folder branched from the packing, bonded, loaded and reported as
 ``sweep.run_from_packing`` does, its ``test.*`` keys as overrides::
 
@@ -15,7 +17,8 @@ Each test is a run folder branched from the packing, bonded, loaded and reported
 calibration.json: ``ucs`` (peak axial stress of the uniaxial test), ``bts`` (2 F_peak / (πD)),
 ``ucs_over_bts``, ``young_modulus`` (E_M of the uniaxial test), ``poisson_ratio`` (mean of the
 biaxial tests', report.labtests) and each test's, ``circles`` (σ3, σ1 at the peak of each
-compression test: the uniaxial one at σ3 = 0, the biaxial ones at their prescribed σ3),
+compression test: the uniaxial one at σ3 = 0, the biaxial ones at their prescribed σ3, with
+``peak_at_end`` true when the peak is the test's last record: it stopped before its peak),
 ``mohr_coulomb`` (report.mohr: c, φ_f, R² of the line σ1 = σ_c + K σ3 through them), and
 ``runs`` (each test's folder, status and error). OUT is ``runs/<name>_calibration`` by default.
 A run whose report/summary.json exists is not run again. If a test failed, calibration.json is
@@ -41,12 +44,19 @@ from granfrac.sweep import (SUMMARY, Packer, Runner, _has_packing, _on_one_threa
 
 FRACTIONS = (0.1, 0.2, 0.3)
 PACK = "pack"
+# Under confinement the deviator seldom falls to half its peak, and a biaxial test would run to
+# loading.max_strain: calibrate stops it at this many times the uniaxial peak strain (the
+# demo's biaxial peaks came at 1.1-1.6 times it), if that is sooner.
+STRAIN_FACTOR = 3.0
 
 
-def test_config(config: Config, kind: str, **keys) -> Config:
-    """``config`` with its ``test`` group replaced by ``kind`` and ``keys`` (validated)."""
+def test_config(config: Config, kind: str, max_strain: float | None = None, **keys) -> Config:
+    """``config`` with its ``test`` group replaced by ``kind`` and ``keys`` (validated), and
+    ``loading.max_strain`` lowered to ``max_strain`` if given."""
     data = config.model_dump()
     data["test"] = {"kind": kind, **{k: v for k, v in keys.items() if v is not None}}
+    if max_strain is not None:
+        data["loading"]["max_strain"] = min(data["loading"]["max_strain"], max_strain)
     try:
         return Config.model_validate(data)
     except ValueError as err:
@@ -97,7 +107,8 @@ def run(config_path: str | Path, out: Path | None = None, fractions: Sequence[fl
         n_tests = 2 + len(fractions)
         progress("calibrate", 0, n_tests)
         _settle("uniaxial", futures, dirs, results)
-        ucs = results["uniaxial"].get("summary", {}).get("peak_stress")
+        summary = results["uniaxial"].get("summary", {})
+        ucs = summary.get("peak_stress")
         if ucs is None:
             raise SimulationError(f"calibrate: the uniaxial test failed, so the confining "
                                   f"stresses are unknown: {results['uniaxial']['error']}")
@@ -105,7 +116,9 @@ def run(config_path: str | Path, out: Path | None = None, fractions: Sequence[fl
         for f in fractions:
             name = f"biaxial_f{f:g}"
             dirs[name] = out / name
-            futures[name] = submit(name, test_config(base, "biaxial", confining_stress=f * ucs))
+            futures[name] = submit(name, test_config(
+                base, "biaxial", max_strain=STRAIN_FACTOR * summary["peak_strain"],
+                confining_stress=f * ucs))
         for k, name in enumerate(n for n in futures if n != "uniaxial"):
             _settle(name, futures, dirs, results)
             progress("calibrate", 2 + k, n_tests)
@@ -146,7 +159,8 @@ def calibrate(results: dict[str, dict], out: Path) -> dict:
         if summary is not None and summary["test"]["kind"] == "biaxial":
             test = summary["test"]
             circles.append({"test": name, "sigma_3": test["confining_stress"],
-                            "sigma_1": test["sigma_1_peak"]})
+                            "sigma_1": test["sigma_1_peak"],
+                            "peak_at_end": test.get("peak_at_end", False)})
             poisson[name] = test["poisson_ratio"]
     envelope = None
     if len(circles) >= 2:

@@ -36,10 +36,13 @@ def fake_runner(config, run_dir, pack_dir) -> Path:
         test["tensile_strength"] = UCS / RATIO
     elif kind == "biaxial":
         sigma_3 = config.test.confining_stress
+        # Stopped at 3 × the uniaxial peak strain (0.005), sooner than the default 0.05.
+        assert config.loading.max_strain == pytest.approx(0.015, rel=1e-12)
         k = int(round(sigma_3 / UCS * 10)) - 1  # fractions 0.1, 0.2, 0.3
         test.update(confining_stress=sigma_3, sigma_1_peak=UCS + K * sigma_3,
                     poisson_ratio=NU[k])
     summary = {"peak_stress": UCS if kind == "uniaxial" else None, "young_modulus": 0.9,
+               "peak_strain": 0.005,
                "test": test}
     (run_dir / "report").mkdir(parents=True, exist_ok=True)
     (run_dir / "report" / "summary.json").write_text(json.dumps(summary))

@@ -6,7 +6,8 @@
 - biaxial: at the peak of the deviator q = σ1 − σ3 (σ3 the prescribed confining stress), σ1, q
   and the volumetric strain; how far the walls' σ3 was from the prescribed one up to the peak
   (``confinement_error``: the median of |σ3,measured / σ3 − 1| over the records once the
-  walls first carried σ3, with its largest value);
+  walls first carried σ3, with its largest value); ``peak_at_end`` when the peak is the last
+  record (the test stopped before its peak);
   the modulus E_M = the slope of q against the axial strain and Poisson's ratio
   ν = 1 − dε_v/dε over the same window (report.fit's: 10–50% of the peak on the first loading
   branch). In 2D the areal strain is ε_v = ε − ε_l to first order, ε_l the lateral extension,
@@ -54,7 +55,8 @@ def test_summary(series: dict, attrs: dict) -> dict:
                     volumetric_strain_at_peak=float(series["volumetric_strain"][i]),
                     young_modulus=fit.slope,
                     poisson_ratio=poisson_ratio(strain, series["volumetric_strain"], q),
-                    confinement_error=confinement_error(series["sigma_3"][: i + 1], sigma_3))
+                    confinement_error=confinement_error(series["sigma_3"][: i + 1], sigma_3),
+                    peak_at_end=bool(i == q.size - 1))
     stress = axial_stress(series)
     return dict(kind=kind, strength=float(stress[peak_index(stress)]))
 
