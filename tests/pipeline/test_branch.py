@@ -75,12 +75,12 @@ def test_bond_in_place_starts_again_from_the_packing_s_config(bonded, tmp_path):
 
 @pytest.mark.parametrize("command, override, expected", [
     ("bond", "particles.n=50", "particles.n = 50: the bond stage accepts only cohesion.*, "
-                               "loading.*, solver.*, time.*, contact.*, guards.*"),
+                               "loading.*, test.*, solver.*, time.*, contact.*, guards.*"),
     ("bond", "compaction.target_solid_fraction=0.8",
      "compaction.target_solid_fraction = 0.8: the bond stage accepts only cohesion.*"),
     ("bond", "seed=3", "seed = 3: the bond stage accepts only"),
     ("load", "cohesion.sigma_r=0.01", "cohesion.sigma_r = 0.01: the load stage accepts only "
-                                      "loading.*, solver.*, time.*, contact.*, guards.*"),
+                                      "loading.*, test.*, solver.*, time.*, contact.*, guards.*"),
     ("load", "deposit.gravity=0.1", "deposit.gravity = 0.1: the load stage accepts only"),
     ("load", "loading.velocity=-1", "loading.velocity = -1: expected a number, velocity > 0"),
     ("bond", "cohesion.sigmar=1", "cohesion.sigmar: unknown key (did you mean "

@@ -18,7 +18,7 @@ from granfrac.report.summary import (AT_PEAK_SHARE, CONTACT_STATE_ATTRS, JUST_BE
 SUMMARY_KEYS = {"n_particles", "solid_fraction", "coordination", "young_modulus", "peak_stress",
                 "peak_strain", "broken_fraction_at_peak", "broken_fraction_final", "steps",
                 "wall_time_s", "quasi_static_mismatch", "solver", "young_modulus_fit",
-                "contact_state", "affine_modulus", "warnings"}
+                "contact_state", "affine_modulus", "warnings", "test"}
 
 
 def noisy_curve(slope: float, noise: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -118,6 +118,8 @@ def test_summary_json_has_every_key_with_the_run_s_values(reported_run):
     text = (reported_run.path / "report" / "summary.json").read_text()
     summary = json.loads(text, parse_constant=lambda name: pytest.fail(f"{name} in JSON"))
     assert set(summary) == SUMMARY_KEYS
+    # A load.h5 without a test kind is the uniaxial test's: its strength is the peak stress.
+    assert summary["test"] == {"kind": "uniaxial", "strength": summary["peak_stress"]}
     assert set(summary["young_modulus_fit"]) == {"strain_min", "strain_max", "r2", "n_points",
                                                  "rule"}
     flat = _flat(summary)

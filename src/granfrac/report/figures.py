@@ -266,8 +266,8 @@ def plot_calibration(calibration: dict, curves: dict[str, tuple], path: Path) ->
         mohr.plot(sigma, envelope["cohesion"] + sigma * np.tan(envelope["friction_angle"]),
                   color="black", ls="--", label="Mohr–Coulomb envelope")
         r2 = "–" if envelope["r2"] is None else f"{envelope['r2']:.3f}"
-        lines += [f"c = {envelope['cohesion']:.3g} E", f"φ_f = {envelope['friction_angle_deg']:.1f}°",
-                  f"R² = {r2}"]
+        lines += [f"c = {envelope['cohesion']:.3g} E",
+                  f"φ_f = {envelope['friction_angle_deg']:.1f}°", f"R² = {r2}"]
     if calibration["bts"] is not None:
         mohr.axvline(-calibration["bts"], color=RED, ls=":", label="−BTS (tension)")
     mohr.text(0.02, 0.97, "\n".join(lines), transform=mohr.transAxes, va="top", fontsize="small",

@@ -2,9 +2,9 @@
 
 The test is ``test.kind`` (stages.labtests): by default the paper's uniaxial test, bottom wall
 fixed, top wall moving down at ``loading.velocity``, no gravity, lateral walls removed by the
-bond stage; or a Brazilian disc, or a biaxial test under a confining stress. Every ``record_every`` steps a record of the series; every
-``snapshot_every`` steps, at the record of largest stress and at the stop a snapshot; every
-``checkpoint_every`` steps the whole file is rewritten atomically with a checkpoint from which
+bond stage; or a Brazilian disc, or a biaxial test under a confining stress. Every
+``record_every`` steps a record of the series; every ``snapshot_every`` steps, at the record
+of largest stress and at the stop a snapshot; every ``checkpoint_every`` steps the whole file is rewritten atomically with a checkpoint from which
 ``--resume`` continues bit for bit. The test stops when the stress has fallen below
 ``stop_drop`` × its peak after the peak (once bonds have broken, so that noise before any
 damage cannot stop it), or at ``max_strain``. At the end, a warning if the two walls' stresses

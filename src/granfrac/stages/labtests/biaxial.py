@@ -131,6 +131,11 @@ class Biaxial:
             # The step moves a wall by h (θ v⁺ + (1 − θ) v_start) with v_start = v⁻ + push:
             # back by h (1 − θ) push first, so that it moves by h (θ v⁺ + (1 − θ) v⁻).
             engine.q[nb + wall, :2] -= h * (1.0 - theta) * push * normal
+        # An engine that carries its contacts over from step to step between narrow phases
+        # (moving them with the bodies' velocities) must find them again after this move.
+        request_full_pass = getattr(engine, "request_full_pass", None)
+        if request_full_pass is not None:
+            request_full_pass()
 
     def measures(self, engine: Engine) -> dict[str, float]:
         force = engine.wall_normal_forces()

@@ -6,13 +6,14 @@ are those whose centre lies inside it; each is cut (shapely) to the circle, draw
 RIM_SEGMENTS-gon, so that the rim is smooth as the walls' faces are, then to the band
 ``smoothing.depth`` inside the highest and lowest points of the cut disc (the top and bottom of
 the circle, unless a pore lies there), where the platens bear on flat faces, as the pack stage
-smooths the sample at its walls. A grain that keeps less than
-``smoothing.min_area_fraction`` of its area is dropped (pack step 5's rule); discs are kept
-whole. The grains take their cut shapes (new centroid, mass and inertia; body frames aligned
-with the world) and the bonded pairs of bonds.h5 whose two grains are kept are bonded again
-with the cohesion parameters, from the new centres: the paste is set in the disc as cut.
-The platens are the top and bottom walls, moved onto the flats (they touch the disc, gap 0);
-the lateral walls are removed.
+smooths the sample at its walls. A grain that keeps less than ``smoothing.min_area_fraction``
+of its area is dropped (pack step 5's rule); a disc grain cannot be cut, and is kept whole if
+it lies between the flats. The grains take their cut shapes (new centroid, mass and inertia;
+body frames aligned with the world) and the bonded pairs of bonds.h5 whose two grains are kept
+are bonded again with the cohesion parameters, from the new centres: the paste is set in the
+disc as cut. The platens are the top and bottom walls, moved onto the flats (they touch the
+disc, gap 0; for a disc packing, onto its highest and lowest grains); the lateral walls are
+removed.
 
 Loading: the top platen down at ``loading.velocity``, the bottom one fixed. With F the normal
 force of a platen (per unit thickness), the splitting tensile stress at the disc's centre of
@@ -77,20 +78,22 @@ def default_diameter(walls: Walls) -> float:
 
 
 def brazilian_disc(bodies: Bodies, walls: Walls, pairs: np.ndarray, diameter: float,
-                   flat_depth: float, min_area_fraction: float):
+                   flat_depth: float, min_area_fraction: float, label: str = ""):
     """The Brazilian specimen cut from a packing (module docstring).
 
     bodies, walls : the packing (pack.h5). pairs : (P, 2) its bonded pairs. diameter : D.
-    flat_depth : depth of the flats under the platens. Returns (bodies, walls, pairs, index):
+    flat_depth : depth of the flats under the platens. label : how messages name the diameter
+    (default ``test.diameter = D``). Returns (bodies, walls, pairs, index):
     the disc's grains, the platens (top and bottom; the lateral walls inactive), the bonded
     pairs among the kept grains in their new numbering, and ``index`` (n,) the row of each kept
     grain in ``bodies``. GeometryError if D exceeds the sample, the flats take all of it, or
     fewer than MIN_GRAINS grains remain.
     """
+    label = label or f"test.diameter = {diameter:g}"
     width, height = box_size(walls)
     if diameter > min(width, height):
-        raise GeometryError(f"test.diameter = {diameter:g}: the Brazilian disc must fit in the "
-                            f"sample, {width:.3g} × {height:.3g} d (at most {min(width, height):.3g})")
+        raise GeometryError(f"{label}: the Brazilian disc must fit in the sample, "
+                            f"{width:.3g} × {height:.3g} d (at most {min(width, height):.3g})")
     radius = 0.5 * diameter
     if flat_depth >= radius:
         raise GeometryError(f"smoothing.depth = {flat_depth:g} leaves nothing of a disc of "
@@ -110,9 +113,11 @@ def brazilian_disc(bodies: Bodies, walls: Walls, pairs: np.ndarray, diameter: fl
     cuts, centers, kept = [], [], []
     for i, shape in shapes.items():
         if np.ndim(shape) == 0:
-            cuts.append(shape)
-            centers.append(bodies.center[i])
-            kept.append(i)
+            # A disc cannot be cut: it stays whole if it lies between the flats.
+            if y_lo <= bodies.center[i, 1] - shape and bodies.center[i, 1] + shape <= y_hi:
+                cuts.append(shape)
+                centers.append(bodies.center[i])
+                kept.append(i)
             continue
         cut = clip_to_band(shape, y_lo, y_hi)
         if cut is None:
@@ -125,14 +130,16 @@ def brazilian_disc(bodies: Bodies, walls: Walls, pairs: np.ndarray, diameter: fl
         kept.append(i)
     if len(kept) < MIN_GRAINS:
         raise GeometryError(
-            f"test.diameter = {diameter:g}: the Brazilian disc holds {len(kept)} grains, fewer "
+            f"{label}: the Brazilian disc holds {len(kept)} grains, fewer "
             f"than the {MIN_GRAINS} it needs (about 11 across: the splitting stress 2F/(πD) "
             f"is that of a continuous disc, and with fewer grains the ones under the platens "
             f"decide the force); use a larger diameter or a larger packing")
     density = float(bodies.mass[0] / (np.pi * bodies.radius_eq[0] ** 2))
     disc = bodies_from_shapes(cuts, np.array(centers), 0.0, density)
     index = np.array(kept, dtype=np.int64)
-    platens = box_walls(centre[0] - radius, centre[0] + radius, y_lo, y_hi)
+    # On the disc: the flats of the cut polygons, or the discs' tops and bottoms without them.
+    low, high = _vertical_extent(dict(zip(kept, cuts)), bodies.center)
+    platens = box_walls(centre[0] - radius, centre[0] + radius, low, high)
     platens.active[[WALL_LEFT, WALL_RIGHT]] = False
     return disc, platens, _renumber(pairs, index, bodies.n), index
 
@@ -177,11 +184,15 @@ class Brazilian:
     kind = "brazilian"
 
     def __init__(self, config: Config, pack: PackFile, bonded: BondsFile):
-        diameter = config.test.diameter or default_diameter(pack.walls)
+        diameter = config.test.diameter
+        label = ""
+        if diameter is None:
+            diameter = default_diameter(pack.walls)
+            label = f"test.diameter = null (the default min(W, H) − 1 = {diameter:.3g} d)"
         s = config.smoothing
         disc, platens, pairs, index = brazilian_disc(pack.bodies, pack.walls,
                                                      bonded_pairs(bonded.bonds), diameter,
-                                                     s.depth, s.min_area_fraction)
+                                                     s.depth, s.min_area_fraction, label)
         c = config.cohesion
         bonds = build_bonds(pairs, disc.center, disc.angle, disc.mass, disc.radius_eq, c.E,
                             c.nu, c.sigma_r, c.R_over_r, c.damping_ratio)
