@@ -140,3 +140,22 @@ def test_bts_is_twice_the_peak_force_over_pi_d():
     assert summary["peak_force"] == pytest.approx(0.042, rel=1e-12)
     assert summary["tensile_strength"] == pytest.approx(0.084 / (12 * np.pi), rel=1e-12)
     assert summary["peak_displacement"] == pytest.approx(0.04, rel=1e-12)
+
+
+def test_a_disc_packing_keeps_whole_discs_between_platens_that_touch_them():
+    """Disc grains cannot be cut: those inside the flats stay whole, the platens touch the
+    highest and the lowest of them."""
+    _, walls, pairs = packing()
+    rng = np.random.default_rng(5)
+    gx, gy = np.meshgrid(np.arange(SIDE), np.arange(SIDE))
+    center = np.column_stack((gx.ravel() + 0.5, gy.ravel() + 0.5))
+    center += rng.uniform(-0.02, 0.02, size=center.shape)
+    radii = rng.uniform(0.35, 0.5, SIDE * SIDE)
+    discs = bodies_from_shapes(list(radii), center, 0.0)
+    disc, platens, _, index = brazilian_disc(discs, walls, pairs, 15.0, DEPTH, MIN_AREA)
+    np.testing.assert_array_equal(disc.radius_bound, radii[index])
+    np.testing.assert_array_equal(disc.center, center[index])
+    top = disc.center[:, 1] + disc.radius_bound
+    bottom = disc.center[:, 1] - disc.radius_bound
+    assert platens.point[WALL_TOP, 1] == top.max()
+    assert platens.point[WALL_BOTTOM, 1] == bottom.min()
