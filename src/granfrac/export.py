@@ -28,7 +28,7 @@ import numpy as np
 from granfrac.errors import ConfigError
 from granfrac.io.bonds import read_bonds
 from granfrac.io.hdf5 import atomic_write
-from granfrac.io.load import read_load
+from granfrac.io.load import read_load, tested_sample
 from granfrac.io.pack import read_pack
 from granfrac.progress import Progress, null_progress
 from granfrac.report.outlines import grain_outlines
@@ -45,9 +45,11 @@ def run(run_dir: str | Path, fmt: str, progress: Progress = null_progress) -> Pa
     if fmt not in FORMATS:
         raise ConfigError(f"--format {fmt}: expected one of {', '.join(FORMATS)}")
     run_dir = Path(run_dir)
-    bodies = read_pack(run_dir / "pack.h5").bodies
-    bonds = read_bonds(run_dir / "bonds.h5").bonds
     load = read_load(run_dir / "load.h5")
+    # The grains and bonds the snapshots refer to (a Brazilian disc's, io.load).
+    bodies, bonded = tested_sample(read_pack(run_dir / "pack.h5"),
+                                   read_bonds(run_dir / "bonds.h5"), load)
+    bonds = bonded.bonds
     out = run_dir / EXPORT_DIR
 
     _, offsets = grain_outlines(bodies, bodies.center, bodies.angle)

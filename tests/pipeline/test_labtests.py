@@ -1,7 +1,10 @@
 """The Brazilian and biaxial tests on the tiny packing: the confinement the lateral walls hold,
-the refusals, and a biaxial run through the command line."""
+the refusals, and a biaxial run through the command line; a Brazilian run on a grid of
+pentagons (the tiny packing's disc is too small)."""
 
 import json
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +19,8 @@ from granfrac.stages.labtests.biaxial import LATERAL, RAMP_TIME, Biaxial
 from granfrac.state import WALL_LEFT, WALL_RIGHT, WALL_TOP
 
 from conftest import invoke
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "labtests"))
 
 SIGMA_3 = 1e-3
 
@@ -149,3 +154,43 @@ def test_a_biaxial_run_records_sigma1_sigma3_and_the_volumetric_strain(biaxial_r
     # Up to the peak the walls held σ3: half the records within 1%, none beyond 50%.
     assert test["confinement_error"]["median"] < 0.01
     assert test["confinement_error"]["max"] < 0.5
+
+
+@pytest.fixture(scope="module")
+def brazilian_run(tmp_path_factory):
+    """A Brazilian test on a 20 × 20 grid of bonded pentagons (tests/labtests), through the
+    command line: bond, load and report."""
+    from test_brazilian import packing  # tests/labtests
+
+    from granfrac.io.pack import write_pack
+
+    bodies, walls, _ = packing()
+    config = Config.model_validate({
+        "name": "grid", "seed": 1,
+        "loading": {"velocity": 2e-4, "record_every": 10, "snapshot_every": 500,
+                    "checkpoint_every": 5000, "max_strain": 0.008},
+        "solver": {"tol": 1e-4}})
+    run = tmp_path_factory.mktemp("brazilian") / "run"
+    write_pack(run / "pack.h5", bodies, walls, config.to_yaml(), 1,
+               {"solid_fraction": float(bodies.mass.sum() / 400.0), "aspect_ratio": 1.0})
+    for args in (("load", run, "--set", "test.kind=brazilian", "--set", "test.diameter=15"),
+                 ("report", run), ("export", run)):
+        result = invoke(*args)
+        assert result.exit_code == 0, result.output
+    return run
+
+
+def test_a_brazilian_run_reports_its_disc(brazilian_run):
+    load = read_load(brazilian_run / "load.h5")
+    specimen = load.specimen
+    assert load.attrs["test_kind"] == "brazilian" and load.attrs["status"] == "finished"
+    assert all(s.center.shape == (specimen.bodies.n, 2) for s in load.snapshots)
+    summary = json.loads((brazilian_run / "report" / "summary.json").read_text())
+    test = summary["test"]
+    assert summary["n_particles"] == specimen.bodies.n == test["n_grains"]
+    force = load.series["force"]
+    assert test["peak_force"] == force.max()
+    assert test["tensile_strength"] == pytest.approx(2 * force.max() / (np.pi * 15.0),
+                                                     rel=1e-12)
+    assert summary["peak_stress"] == pytest.approx(test["tensile_strength"], rel=1e-9)
+    assert (brazilian_run / "report" / "force_displacement.png").stat().st_size > 10_000

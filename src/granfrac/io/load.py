@@ -21,6 +21,7 @@ The load stage rewrites the whole file at each checkpoint, atomically.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -219,3 +220,16 @@ def _read_specimen(group) -> Specimen:
     bonds = BondSet(**read_fields(require(group, "bonds"), BOND_FIELDS))
     return Specimen(walls=walls, bodies=bodies, bonds=bonds,
                     grain_index=require(group, "grain_index")[()])
+
+
+def tested_sample(pack, bonds, load):
+    """(bodies, BondsFile) of the sample that ``load``'s test loaded, from the run's PackFile
+    and BondsFile: the packing's grains and bonds.h5, with the walls and, for a specimen cut
+    from the packing, the grains and bonds that load.h5 stores."""
+    specimen = load.specimen
+    if specimen is None:
+        return pack.bodies, bonds
+    if specimen.bodies is None:
+        return pack.bodies, dataclasses.replace(bonds, walls=specimen.walls)
+    return specimen.bodies, dataclasses.replace(bonds, bonds=specimen.bonds,
+                                                walls=specimen.walls)

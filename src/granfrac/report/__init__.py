@@ -11,7 +11,6 @@ quasi-static) also go to the ``granfrac`` logger, which the command line prints.
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 from pathlib import Path
 
@@ -20,7 +19,7 @@ import numpy as np
 from granfrac.curve import axial_stress, peak_index
 from granfrac.errors import InputFileError
 from granfrac.io.bonds import read_bonds
-from granfrac.io.load import read_load
+from granfrac.io.load import read_load, tested_sample
 from granfrac.io.pack import read_pack
 from granfrac.progress import Progress, null_progress
 from granfrac.report import figures
@@ -61,19 +60,6 @@ def run(run_dir: str | Path, progress: Progress = null_progress) -> Path:
     write_summary(summary, out / "summary.json")
     progress("report", 4, 4)
     return out
-
-
-def tested_sample(pack, bonds, load):
-    """(bodies, BondsFile) of the sample the test loaded: the packing's grains and bonds.h5,
-    with the walls and, for a specimen cut from the packing, the grains and bonds that
-    load.h5 stores (io.load)."""
-    specimen = load.specimen
-    if specimen is None:
-        return pack.bodies, bonds
-    if specimen.bodies is None:
-        return pack.bodies, dataclasses.replace(bonds, walls=specimen.walls)
-    return specimen.bodies, dataclasses.replace(bonds, bonds=specimen.bonds,
-                                                walls=specimen.walls)
 
 
 def _draw_curve(series: dict, stages: list, contact_state: dict, kind: str,
