@@ -13,6 +13,6 @@ loading:
   record_every: 100
   snapshot_every: 5000
   checkpoint_every: 20000
-  max_strain: 0.016         # 3 x the uniaxial peak strain: under confinement the deviator need not halve
+  max_strain: 0.016       # 3 x the uniaxial peak strain: the deviator need not halve
 solver:
   tol: 2.0e-5             # no larger than the loading speed (docs/accuracy.md)

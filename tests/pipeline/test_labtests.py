@@ -128,12 +128,16 @@ def test_a_brazilian_disc_of_too_few_grains_is_refused(packed_run, tmp_path):
 @pytest.fixture(scope="module")
 def biaxial_run(packed_run, tmp_path_factory):
     out = tmp_path_factory.mktemp("biaxial") / "run"
-    result = invoke("load", packed_run, "--out", out, "--set", "test.kind=biaxial",
-                    "--set", "test.confining_stress=5e-4")
-    assert result.exit_code == 0, result.output
-    result = invoke("report", out)
-    assert result.exit_code == 0, result.output
+    succeed(("load", packed_run, "--out", out, "--set", "test.kind=biaxial",
+             "--set", "test.confining_stress=5e-4"), ("report", out))
     return out
+
+
+def succeed(*commands) -> None:
+    """Run each command line, in order; each must succeed."""
+    for args in commands:
+        result = invoke(*args)
+        assert result.exit_code == 0, result.output
 
 
 def test_a_biaxial_run_records_sigma1_sigma3_and_the_volumetric_strain(biaxial_run):
@@ -173,10 +177,8 @@ def brazilian_run(tmp_path_factory):
     run = tmp_path_factory.mktemp("brazilian") / "run"
     write_pack(run / "pack.h5", bodies, walls, config.to_yaml(), 1,
                {"solid_fraction": float(bodies.mass.sum() / 400.0), "aspect_ratio": 1.0})
-    for args in (("load", run, "--set", "test.kind=brazilian", "--set", "test.diameter=15"),
-                 ("report", run), ("export", run)):
-        result = invoke(*args)
-        assert result.exit_code == 0, result.output
+    succeed(("load", run, "--set", "test.kind=brazilian", "--set", "test.diameter=15"),
+            ("report", run), ("export", run))
     return run
 
 
