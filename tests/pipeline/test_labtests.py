@@ -172,7 +172,7 @@ def brazilian_run(tmp_path_factory):
     config = Config.model_validate({
         "name": "grid", "seed": 1,
         "loading": {"velocity": 2e-4, "record_every": 10, "snapshot_every": 500,
-                    "checkpoint_every": 5000, "max_strain": 0.008},
+                    "checkpoint_every": 5000, "max_strain": 0.004},
         "solver": {"tol": 1e-4}})
     run = tmp_path_factory.mktemp("brazilian") / "run"
     write_pack(run / "pack.h5", bodies, walls, config.to_yaml(), 1,
