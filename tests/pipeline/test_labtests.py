@@ -66,7 +66,8 @@ def test_massive_walls_hold_sigma3_on_a_column_of_unbonded_grains(packed_run, mo
         force = engine.wall_normal_forces()[list(LATERAL)]
         balance.append(np.abs(force - (pushed - lab.wall_mass * (u_after - u_before) / h)).max()
                        / pushed if pushed > 0 else 0.0)
-        if step % 50 == 0:  # a record: each wall's σ3, its force averaged since the last
+        if step % 100 == 0:  # a record (loading.record_every's default): each wall's σ3,
+            # its force averaged since the last record
             values = lab.measures(engine)
             if step > settle:
                 errors.append(np.abs(np.array([values["stress_left"], values["stress_right"]])

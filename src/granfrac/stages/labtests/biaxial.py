@@ -1,17 +1,21 @@
 """The biaxial test: lateral walls that hold a confining stress σ3 while the top wall compresses.
 
-Each lateral wall is a body with one degree of freedom, its translation along its normal n, of
-mass M, pushed towards the sample by the force σ3 H per unit thickness (H the current distance
-between the top and bottom walls). It is solved with the contacts, as a grain is (NSCD, the
+Each lateral wall is a body of mass M that translates without turning, pushed towards the
+sample by the force σ3 H per unit thickness along its normal n (H the current distance between
+the top and bottom walls). It is solved with the contacts, as a grain is (NSCD, the
 Moreau–Jean θ-method of DESIGN Appendix A on the wall's row):
 
-    M (v⁺ − v⁻) = h σ3 H + Σ r_n      (along n; r_n the impulses of the wall's contacts)
+    M (v⁺ − v⁻) = h σ3 H n + Σ r      (r the impulses of the wall's contacts on it)
 
-The engine takes a wall's prescribed velocity as its velocity at the start of the step, and the
-Gauss–Seidel sweep adds the contacts' impulses to every row of non-zero inverse mass: so the
-wall's row gets the inverse mass 1/M along x (its y and its rotation stay fixed) and
-``control`` sets, before each step, the free velocity v⁻ + h σ3 H / M along n, v⁻ the wall's
-velocity at the end of the previous step. The step integrates the walls' positions with that
+Along n this holds σ3; along the wall it puts the wall on rollers: the wall slides with the
+grains, so the friction of its contacts (``contact.mu_pw``, as on the platens) has no resultant
+but the wall's inertia. (A wall fixed along its line took, by friction, up to 2 μ σ3 H of the
+axial load: the demo's bottom platen carried 1.2 σ3 less stress than the top one, and
+confinement seemed to strengthen the sample by that much more.) The engine takes a wall's
+prescribed velocity as its velocity at the start of the step, and the Gauss–Seidel sweep adds
+the contacts' impulses to every row of non-zero inverse mass: so the wall's row gets the inverse
+mass 1/M along x and y (its rotation stays fixed) and ``control`` sets, before each step, the
+free velocity v⁻ + h σ3 H / M n, v⁻ the wall's velocity at the end of the previous step. The step integrates the walls' positions with that
 free velocity as their start-of-step one, h (θ v⁺ + (1 − θ) (v⁻ + h F / M)); ``control`` moves
 each wall back by h² (1 − θ) F / M first, so that it moves by the θ-method's h (θ v⁺ +
 (1 − θ) v⁻). (Without it every contact of the walls closed by that much each step, 1e-5 d at
@@ -103,8 +107,8 @@ class Biaxial:
         self._summed_step = engine.step_count
         nb = engine.n_bodies
         for wall in LATERAL:
-            # One degree of freedom: the translation along the normal (x for these walls).
-            engine.inv_m[nb + wall, 0] = 1.0 / self.wall_mass
+            # Translations along the normal (x) and along the wall (y, the rollers); no turn.
+            engine.inv_m[nb + wall, :2] = 1.0 / self.wall_mass
 
     def confinement(self, time: float) -> float:
         """The confining stress at ``time``: σ3 min(1, t / RAMP_TIME)."""
@@ -118,7 +122,7 @@ class Biaxial:
             self._summed_step = engine.step_count
 
     def control(self, engine: Engine) -> None:
-        """The free velocity of each lateral wall: v⁻ + h σ3 H / M along its normal."""
+        """The free velocity of each lateral wall: v⁻ + h σ3 H / M n."""
         self._add_step(engine)
         nb = engine.n_bodies
         _, height = engine.box_size()
@@ -126,8 +130,7 @@ class Biaxial:
         push = h * lateral_force(self.confinement(engine.time), height) / self.wall_mass
         for wall in LATERAL:
             normal = engine.wall_normal[wall]
-            speed = float(engine.v[nb + wall, :2] @ normal) + push
-            engine.set_wall_velocity(wall, speed * normal)
+            engine.set_wall_velocity(wall, engine.v[nb + wall, :2] + push * normal)
             # The step moves a wall by h (θ v⁺ + (1 − θ) v_start) with v_start = v⁻ + push:
             # back by h (1 − θ) push first, so that it moves by h (θ v⁺ + (1 − θ) v⁻).
             engine.q[nb + wall, :2] -= h * (1.0 - theta) * push * normal
