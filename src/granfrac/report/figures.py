@@ -237,8 +237,10 @@ def plot_calibration(calibration: dict, curves: dict[str, tuple], path: Path) ->
     """
     fig = Figure(figsize=(13.0, 5.6), layout="constrained")
     ax, mohr = fig.subplots(1, 2)
-    for n, (name, (strain, stress)) in enumerate(curves.items()):
-        ax.plot(strain, stress, color=f"C{n}", lw=1.2, label=name)
+    tests = [*curves, *(c["test"] for c in calibration["circles"] if c["test"] not in curves)]
+    colour = {name: f"C{n}" for n, name in enumerate(tests)}  # one per test, in both panels
+    for name, (strain, stress) in curves.items():
+        ax.plot(strain, stress, color=colour[name], lw=1.2, label=name)
     ax.set_xlabel("axial strain ε (Brazilian: displacement / D)")
     ax.set_ylabel("σ / E (uniaxial σ1, biaxial σ1 − σ3, Brazilian 2F/(πD))")
     ax.set_xlim(left=0.0)
@@ -250,10 +252,10 @@ def plot_calibration(calibration: dict, curves: dict[str, tuple], path: Path) ->
 
     phi = np.linspace(0.0, np.pi, 100)
     top = 0.0
-    for n, circle in enumerate(calibration["circles"]):
+    for circle in calibration["circles"]:
         centre = 0.5 * (circle["sigma_1"] + circle["sigma_3"])
         radius = 0.5 * (circle["sigma_1"] - circle["sigma_3"])
-        mohr.plot(centre + radius * np.cos(phi), radius * np.sin(phi), color=f"C{n}",
+        mohr.plot(centre + radius * np.cos(phi), radius * np.sin(phi), color=colour[circle["test"]],
                   label=f"{circle['test']}: σ3 = {circle['sigma_3']:.3g}")
         top = max(top, circle["sigma_1"])
     envelope = calibration["mohr_coulomb"]
