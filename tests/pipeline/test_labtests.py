@@ -151,6 +151,10 @@ def test_a_biaxial_run_records_sigma1_sigma3_and_the_volumetric_strain(biaxial_r
                                1 - width * height / (width[0] * height[0]), atol=2e-3)
     # σ1 is the top and bottom walls' mean force over the current width.
     np.testing.assert_allclose(s["sigma_1"], 0.5 * (s["stress_top"] + s["stress_bottom"]))
+    # The lateral walls, on rollers, carry no axial load by friction: at the peak the platens
+    # agree within 5% of σ3 (walls fixed along their lines took 2 μ_pw σ3 H, 1.2 σ3 here).
+    peak = np.argmax(s["sigma_1"])
+    assert abs(s["stress_top"][peak] - s["stress_bottom"][peak]) < 0.05 * 5e-4
     summary = json.loads((biaxial_run / "report" / "summary.json").read_text())
     test = summary["test"]
     assert test["kind"] == "biaxial" and test["confining_stress"] == 5e-4
