@@ -151,10 +151,13 @@ def test_a_biaxial_run_records_sigma1_sigma3_and_the_volumetric_strain(biaxial_r
                                1 - width * height / (width[0] * height[0]), atol=2e-3)
     # σ1 is the top and bottom walls' mean force over the current width.
     np.testing.assert_allclose(s["sigma_1"], 0.5 * (s["stress_top"] + s["stress_bottom"]))
-    # The lateral walls, on rollers, carry no axial load by friction: at the peak the platens
-    # agree within 5% of σ3 (walls fixed along their lines took 2 μ_pw σ3 H, 1.2 σ3 here).
+    # The lateral walls, on rollers, carry no axial load by friction: up to the peak the
+    # platens agree on average within 5% of σ3 (walls fixed along their lines took up to
+    # 2 μ_pw σ3 H / W of it, 1.2 σ3 here; one record at a burst can differ by σ3 either way).
     peak = np.argmax(s["sigma_1"])
-    assert abs(s["stress_top"][peak] - s["stress_bottom"][peak]) < 0.05 * 5e-4
+    loaded = s["sigma_1"][: peak + 1] > 0.1 * s["sigma_1"][peak]
+    gap = (s["stress_top"] - s["stress_bottom"])[: peak + 1][loaded]
+    assert abs(gap.mean()) < 0.05 * 5e-4
     summary = json.loads((biaxial_run / "report" / "summary.json").read_text())
     test = summary["test"]
     assert test["kind"] == "biaxial" and test["confining_stress"] == 5e-4
