@@ -46,7 +46,8 @@ FRACTIONS = (0.1, 0.2, 0.3)
 PACK = "pack"
 # Under confinement the deviator seldom falls to half its peak, and a biaxial test would run to
 # loading.max_strain: calibrate stops it at this many times the uniaxial peak strain (the
-# demo's biaxial peaks came at 1.1-1.6 times it), if that is sooner.
+# demo's biaxial peaks came at 0.7, 1.2 and 2.5 times it at σ3 = 0.1, 0.2 and 0.3 UCS), if that
+# is sooner.
 STRAIN_FACTOR = 3.0
 
 
