@@ -125,8 +125,8 @@ def bond(run_dir: Path | None, out: Path | None, overrides: tuple[str, ...]) -> 
 
     Delaunay network of the grain centres, cohesion points and spring-damper parameters,
     optional reduction of the coordination; the lateral walls are removed. --set changes the
-    config stored in pack.h5: cohesion.* and the keys that load reads (loading.*, solver.*,
-    time.*, contact.*, guards.*); the others are the packing's.
+    config stored in pack.h5: cohesion.* and the keys that load reads (loading.*, test.*,
+    solver.*, time.*, contact.*, guards.*); the others are the packing's.
     """
     run_dir = _pick_run_dir(run_dir)
     _run(lambda progress: _stage("bond").run(run_dir, progress, out=out, overrides=overrides))
@@ -141,10 +141,12 @@ def load(run_dir: Path | None, resume: bool, out: Path | None,
          overrides: tuple[str, ...]) -> None:
     """Compress until failure: -> RUN_DIR/load.h5 (NEW_DIR/load.h5 with --out).
 
-    Uniaxial compression by the top wall, the bottom wall fixed, until the stress has dropped
-    after its peak or the maximum strain is reached. Runs `bond` first if bonds.h5 is missing.
-    --set changes the config stored in bonds.h5: loading.*, solver.*, time.*, contact.*,
-    guards.*. It does not replace a load.h5 made with other values, nor change those of a
+    The test of test.kind: uniaxial compression by the top wall, the bottom wall fixed (the
+    default); a Brazilian disc between platens; or a biaxial test, the lateral walls holding
+    test.confining_stress. It runs until the stress has dropped after its peak or the maximum
+    strain is reached. Runs `bond` first if bonds.h5 is missing. --set changes the config
+    stored in bonds.h5: loading.*, test.*, solver.*, time.*, contact.*, guards.*. It does not
+    replace a load.h5 made with other values, nor change those of a
     --resume: branch with --out instead.
     """
     run_dir = _pick_run_dir(run_dir)
