@@ -42,9 +42,10 @@ import csv
 import itertools
 import json
 import signal
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 import yaml
 from pydantic import (BaseModel, ConfigDict, Field, ValidationError, field_validator,
@@ -330,11 +331,53 @@ def _submit(packings: dict[Path, Config], pending: list[PlannedRun], workers: in
             scheduler: str | None, packer: Packer, runner: Runner, progress: Progress,
             n_runs: int) -> None:
     """Make ``packings`` ({folder: config}) and run ``pending`` as Dask tasks, each run once
-    its packing is made; set each run's status and error as it ends."""
-    # Loaded only when there is something to run: a sweep whose runs are all done needs none.
-    from distributed import Client, LocalCluster, as_completed, wait
+    its packing is made; set each run's status and error as it ends. On SIGINT or SIGTERM
+    the runs are asked to checkpoint and ``Interrupted`` is raised (stages.interrupt)."""
+    from distributed import as_completed, wait
 
     from granfrac.stages.interrupt import request_stop
+
+    with dask_client(workers, scheduler) as client:
+        # A run's packing folder is the result of its packing's task, if it has one: the
+        # run waits for it, and fails with it.
+        packed = {pack_dir: client.submit(_on_one_thread, _packing_task, packer, config,
+                                          pack_dir, pure=False)
+                  for pack_dir, config in packings.items()}
+        futures = {client.submit(_on_one_thread, runner, planned.config, planned.run_dir,
+                                 packed.get(planned.pack_dir, planned.pack_dir),
+                                 pure=False): planned for planned in pending}
+        n_done, n_failed = n_runs - len(pending), 0
+        progress("sweep", n_done, n_runs, failed=n_failed)
+        try:
+            for future in as_completed(futures):
+                planned = futures[future]
+                try:
+                    future.result()
+                    planned.status = STATUS_DONE
+                except Exception as err:  # noqa: BLE001 - any failure of a run is recorded
+                    planned.status, planned.error = STATUS_FAILED, _one_line(err)
+                    n_failed += 1
+                n_done += 1
+                progress("sweep", n_done, n_runs, failed=n_failed)
+        except KeyboardInterrupt as stop:  # SIGINT, or SIGTERM (stages.interrupt)
+            # The workers may not have had the signal (SIGTERM to this process alone): ask
+            # their runs to end the step and checkpoint, and give them time to.
+            signum = getattr(stop, "signum", signal.SIGINT)
+            client.run(request_stop, signum)
+            wait([*futures, *packed.values()], timeout=STOP_WAIT)
+            raise Interrupted("the sweep was interrupted and its runs wrote their "
+                              "checkpoints: run the same `granfrac sweep` again, it "
+                              "continues each run from there", signum) from None
+
+
+@contextmanager
+def dask_client(workers: int | None, scheduler: str | None) -> Iterator:
+    """A Dask client of the scheduler at ``scheduler``, or of a local cluster of ``workers``
+    processes (default 2) of one thread each, closed at the end. Its workers' runs end their
+    step and checkpoint on SIGINT or SIGTERM (stages.worker_signals)."""
+    # Loaded only when there is something to run: a sweep whose runs are all done needs none.
+    from distributed import Client, LocalCluster
+
     from granfrac.stages.worker_signals import StopOnSignals
 
     cluster = None
@@ -345,36 +388,7 @@ def _submit(packings: dict[Path, Config], pending: list[PlannedRun], workers: in
     try:
         with Client(scheduler or cluster) as client:
             client.register_plugin(StopOnSignals(), name="granfrac-stop-on-signals")
-            # A run's packing folder is the result of its packing's task, if it has one: the
-            # run waits for it, and fails with it.
-            packed = {pack_dir: client.submit(_on_one_thread, _packing_task, packer, config,
-                                              pack_dir, pure=False)
-                      for pack_dir, config in packings.items()}
-            futures = {client.submit(_on_one_thread, runner, planned.config, planned.run_dir,
-                                     packed.get(planned.pack_dir, planned.pack_dir),
-                                     pure=False): planned for planned in pending}
-            n_done, n_failed = n_runs - len(pending), 0
-            progress("sweep", n_done, n_runs, failed=n_failed)
-            try:
-                for future in as_completed(futures):
-                    planned = futures[future]
-                    try:
-                        future.result()
-                        planned.status = STATUS_DONE
-                    except Exception as err:  # noqa: BLE001 - any failure of a run is recorded
-                        planned.status, planned.error = STATUS_FAILED, _one_line(err)
-                        n_failed += 1
-                    n_done += 1
-                    progress("sweep", n_done, n_runs, failed=n_failed)
-            except KeyboardInterrupt as stop:  # SIGINT, or SIGTERM (stages.interrupt)
-                # The workers may not have had the signal (SIGTERM to this process alone): ask
-                # their runs to end the step and checkpoint, and give them time to.
-                signum = getattr(stop, "signum", signal.SIGINT)
-                client.run(request_stop, signum)
-                wait([*futures, *packed.values()], timeout=STOP_WAIT)
-                raise Interrupted("the sweep was interrupted and its runs wrote their "
-                                  "checkpoints: run the same `granfrac sweep` again, it "
-                                  "continues each run from there", signum) from None
+            yield client
     finally:
         if cluster is not None:
             cluster.close()

@@ -125,7 +125,8 @@ def test_a_rebuild_between_two_steps_changes_nothing():
     assert_same_slots(a, b)
     cold.slot_feature[:] = -1  # the same rebuild, without the remap
     rebuilds_a, rebuilds_b = a.broad.n_rebuilds, b.broad.n_rebuilds
-    stats_a, stats_b, stats_cold = a.step(), b.step(), cold.step()
+    stats_a, stats_b = a.step(), b.step()
+    cold.step()
     # A stepped on its old list and B on its new one.
     assert (a.broad.n_rebuilds, b.broad.n_rebuilds) == (rebuilds_a, rebuilds_b)
     # Without the warm start the same step ends elsewhere: the comparison has teeth.
