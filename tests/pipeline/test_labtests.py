@@ -13,7 +13,7 @@ from granfrac.config import Config, config_from_yaml_text
 from granfrac.io.bonds import BondsFile, read_bonds
 from granfrac.io.load import read_load
 from granfrac.io.pack import read_pack
-from granfrac.nscd.engine import Engine, _empty_bonds, step_parameters
+from granfrac.nscd.engine import Engine, no_bonds, step_parameters
 from granfrac.stages.labtests import biaxial
 from granfrac.stages.labtests.biaxial import LATERAL, RAMP_TIME, Biaxial
 from granfrac.state import WALL_LEFT, WALL_RIGHT, WALL_TOP
@@ -36,7 +36,7 @@ def biaxial_engine(run_dir, bonded=None, velocity=1e-4):
     if bonded is None:
         walls = pack.walls.copy()
         walls.active[[WALL_LEFT, WALL_RIGHT]] = False
-        bonded = BondsFile(_empty_bonds(), walls, "", 0, {}, None, None)
+        bonded = BondsFile(no_bonds(), walls, "", 0, {}, None, None)
     lab = Biaxial(config, pack, bonded)
     engine = Engine(lab.scene.bodies, lab.scene.walls, step_parameters(config), lab.scene.bonds)
     lab.start(engine)
@@ -54,7 +54,7 @@ def test_massive_walls_hold_sigma3_on_a_column_of_unbonded_grains(packed_run, mo
     h = engine.params.dt
     rows = engine.n_bodies + np.array(LATERAL)
     inward = np.array([1.0, -1.0])  # the walls' normals along x: left +x, right -x
-    settle = 1000
+    settle = 1500  # the ramp (500 steps), then the loose column collapses for ~600 more
     errors, balance = [], []
     for step in range(1, settle + 1000):
         height = engine.box_size()[1]
