@@ -111,22 +111,11 @@ def test_python_dash_m_runs_the_same_command_line():
 # --- which commands are listed ----------------------------------------------------------------
 
 
-def test_a_command_is_listed_only_once_its_module_exists(tmp_path, monkeypatch):
-    (tmp_path / "placeholder.py").write_text("")
-    (tmp_path / "ready.py").write_text("def run():\n    pass\n")
-    monkeypatch.syspath_prepend(str(tmp_path))
-    importlib.invalidate_caches()
-    monkeypatch.setattr(cli_module, "_MODULES", {
-        "pack": "ready", "bond": "placeholder", "load": "no_such_module",
-        "report": "no_such_package.report", "run": "ready", "sweep": "placeholder",
-        "export": "placeholder"})
+def test_commands_are_listed_in_the_order_of_the_pipeline():
     result = _invoke("--help")
     listed = [line.split()[0] for line in result.output.split("Commands:")[1].splitlines()
               if line.strip()]
-    assert listed == ["pack", "run"]
-    missing = _invoke("bond", ".")
-    assert missing.exit_code == 2
-    assert "No such command 'bond'" in missing.output
+    assert listed == list(cli_module._MODULES)
 
 
 # --- pack and run: config first, then the stage -----------------------------------------------

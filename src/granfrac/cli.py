@@ -1,15 +1,12 @@
 """The ``granfrac`` command line (DESIGN §1): parse, call a stage, turn errors into exit codes.
 
 Start-up imports nothing heavy, so that ``--help`` and ``--version`` answer at once: the config
-schema, the stages and the progress bar are imported inside the commands. A command is listed
-once the module that runs it exists (an empty placeholder module does not count).
+schema, the stages and the progress bar are imported inside the commands.
 """
 
 from __future__ import annotations
 
 import importlib
-import importlib.util
-import os
 import signal
 import sys
 from pathlib import Path
@@ -36,20 +33,11 @@ RUNS = Path("runs")
 
 
 class _Commands(click.Group):
-    """Lists only the commands whose module exists, and reports ``GranfracError`` as one
+    """Lists the commands in the order of the pipeline, and reports ``GranfracError`` as one
     message and its exit code (the traceback with ``--debug``)."""
 
     def list_commands(self, ctx: click.Context) -> list[str]:
-        return [name for name in _MODULES if name in self.commands and _available(name)]
-
-    def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
-        return self.commands.get(name) if name in _MODULES and _available(name) else None
-
-    def resolve_command(self, ctx: click.Context, args: list[str]):
-        if args and args[0] in _MODULES and not _available(args[0]):
-            ctx.fail(f"No such command '{args[0]}' (its module {_MODULES[args[0]]} is missing "
-                     "or empty).")
-        return super().resolve_command(ctx, args)
+        return [name for name in _MODULES if name in self.commands]
 
     def invoke(self, ctx: click.Context):
         try:
@@ -67,14 +55,6 @@ class _Commands(click.Group):
             click.echo("interrupted: the files written so far are complete; nothing half-written "
                        "is left", err=True)
             ctx.exit(128 + getattr(err, "signum", signal.SIGINT))
-
-
-def _available(command: str) -> bool:
-    try:
-        spec = importlib.util.find_spec(_MODULES[command])
-    except ModuleNotFoundError:
-        return False
-    return spec is not None and spec.origin is not None and os.path.getsize(spec.origin) > 0
 
 
 @click.group(name="granfrac", cls=_Commands,
