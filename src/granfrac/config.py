@@ -35,11 +35,65 @@ class _Section(BaseModel):
 
 class Particles(_Section):
     n: int = Field(5000, ge=1)
-    shape: Literal["pentagon", "polygon", "disc"] = "pentagon"
+    shape: Literal["pentagon", "polygon", "disc", "irregular", "voronoi"] = "pentagon"
     n_vertices: int = Field(5, ge=3, le=32)
     size_ratio: float = Field(0.5, ge=0, lt=1)
     orientation: float | Literal["random"] = 0.0
     density: float = Field(1.0, gt=0)
+    # irregular: random convex polygons inscribed in the deposited discs (geometry.shapes).
+    n_vertices_min: int = Field(5, ge=3, le=32)
+    n_vertices_max: int = Field(8, ge=3, le=32, description=(
+        "an integer, n_vertices_min <= n_vertices_max <= 32"))
+    elongation_min: float = Field(1.0, ge=1)
+    elongation_max: float = Field(1.5, ge=1, description=(
+        "a number, 1 <= elongation_min <= elongation_max"))
+    angularity: float = Field(0.5, ge=0, lt=1)
+    # voronoi: cells of a seeded tessellation of the box, offset inwards (geometry.shapes).
+    voronoi_gap: float | None = Field(None, ge=0, lt=0.5)
+    voronoi_lloyd: int = Field(2, ge=0, le=50)
+
+    @field_validator("n_vertices_max")
+    @classmethod
+    def _vertex_range(cls, value: int, info) -> int:
+        if value < info.data.get("n_vertices_min", 3):
+            raise ValueError("n_vertices_max < n_vertices_min")
+        return value
+
+    @field_validator("elongation_max")
+    @classmethod
+    def _elongation_range(cls, value: float, info) -> float:
+        if value < info.data.get("elongation_min", 1.0):
+            raise ValueError("elongation_max < elongation_min")
+        return value
+
+
+_FILE_RULE = "a path to a .wkt, .geojson/.json or .csv file (required when source = 'file')"
+_SOURCE_RULE = ("one of 'generate', 'file', 'lattice'; a lattice holds equal pentagons, "
+                "polygons or discs (particles.shape), not 'irregular' or 'voronoi'")
+
+
+class Packing(_Section):
+    """Where the grains come from: the pack pipeline, a file of polygons, or a lattice."""
+
+    source: Literal["generate", "file", "lattice"] = Field("generate", description=_SOURCE_RULE)
+    file: str | None = Field(None, description=_FILE_RULE, validate_default=True)
+    length_unit: str = "1"
+    convex_hull: bool = False
+    overlap_tolerance: float = Field(1e-3, ge=0, lt=1)
+    gap: float = Field(0.0, ge=0, lt=1)
+
+    @field_validator("file")
+    @classmethod
+    def _file_given(cls, value: str | None, info) -> str | None:
+        if info.data.get("source") == "file" and not value:
+            raise ValueError(_FILE_RULE)
+        if value is not None and not value.lower().endswith(FILE_SUFFIXES):
+            raise ValueError(_FILE_RULE)
+        return value
+
+
+# The packing file formats, by suffix (io.polygons).
+FILE_SUFFIXES = (".wkt", ".geojson", ".json", ".csv")
 
 
 class Box(_Section):
@@ -123,6 +177,7 @@ class Config(_Section):
     name: str | None = Field(None, description=_NAME_RULE)
     seed: int = Field(12345, ge=0)
     particles: Particles = Field(default_factory=Particles)
+    packing: Packing = Field(default_factory=Packing)
     box: Box = Field(default_factory=Box)
     deposit: Deposit = Field(default_factory=Deposit)
     compaction: Compaction = Field(default_factory=Compaction)
@@ -150,6 +205,14 @@ class Config(_Section):
             raise ValueError(_NAME_RULE)
         return name
 
+    @model_validator(mode="after")
+    def _lattice_shapes(self) -> "Config":
+        if (self.packing.source == "lattice"
+                and self.particles.shape in ("irregular", "voronoi")):
+            raise ValueError(f"packing.source = 'lattice', particles.shape = "
+                             f"{self.particles.shape!r}: expected {_SOURCE_RULE}")
+        return self
+
     def to_yaml(self) -> str:
         """The resolved config as YAML text: every key, defaults filled, in schema order."""
         return yaml.safe_dump(self.model_dump(), sort_keys=False, default_flow_style=False)
@@ -163,7 +226,8 @@ def load_config(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -
     """Read a YAML config file, apply ``--set key.path=value`` overrides, validate the whole.
 
     The values of overrides are YAML scalars (``0.01``, ``1e-3``, ``null``, ``random``). A
-    missing ``name`` is the file's stem. Raises ``ConfigError`` with one line.
+    missing ``name`` is the file's stem; a relative ``packing.file`` from the file is taken
+    from the file's folder. Raises ``ConfigError`` with one line.
     """
     path = Path(path)
     try:
@@ -176,7 +240,14 @@ def load_config(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -
     sources = _apply_overrides(data, overrides, str(path))
     if data.get("name") is None:
         data["name"] = path.stem
-    return _validate(data, str(path), sources)
+    config = _validate(data, str(path), sources)
+    packing_file = config.packing.file
+    if (packing_file and "packing.file" not in sources
+            and not Path(packing_file).is_absolute()):
+        # A packing file named in a config is found beside it (one given by --set, from here).
+        packing = config.packing.model_copy(update={"file": str(path.parent / packing_file)})
+        config = config.model_copy(update={"packing": packing})
+    return config
 
 
 def config_from_yaml_text(text: str, source: str = "stored config") -> Config:
@@ -188,8 +259,8 @@ def config_from_yaml_text(text: str, source: str = "stored config") -> Config:
 # stage's engine reads contact, time, solver and guards too, as the load stage's does; the
 # seed, which every stage draws from, is the packing's.
 STAGE_KEYS = {
-    "pack": ("seed", "particles", "box", "deposit", "compaction", "smoothing", "contact", "time",
-             "solver", "guards"),
+    "pack": ("seed", "particles", "packing", "box", "deposit", "compaction", "smoothing",
+             "contact", "time", "solver", "guards"),
     "bond": ("cohesion",),
     "load": ("loading", "solver", "time", "contact", "guards"),
 }
@@ -329,6 +400,8 @@ def _describe(err: ValidationError, source: str, sources: dict[str, str]) -> str
 def _problem_line(problem: dict) -> tuple[str, str]:
     """The dotted key of a pydantic problem, and its message without the source."""
     loc = [str(part) for part in problem["loc"]]
+    if not loc:  # a rule across sections (Config's model validators)
+        return "", problem["msg"].removeprefix("Value error, ")
     models: list[type[BaseModel] | None] = [Config]  # models[k]: the group holding loc[k]
     path: list[str] = []
     for part in loc:

@@ -18,7 +18,6 @@ from granfrac.nscd.engine import Engine, step_parameters
 from granfrac.progress import Progress
 from granfrac.rng import stage_rng
 from granfrac.stages.guards import check_step
-from granfrac.stages.sample import inscribed_area
 from granfrac.state import WALL_TOP, Bodies, Walls, box_walls
 
 # The heap is taken to be at rest when its kinetic energy per grain falls below this fraction
@@ -41,13 +40,12 @@ DEPOSIT_TOL = 1e-2
 DEPOSIT_MAX_ITER = 50
 
 
-def deposit_width(radius: np.ndarray, config: Config) -> float:
-    """Box width: the final width, widened so that compaction works in both directions."""
-    final_area = inscribed_area(radius, config.particles).sum() / (
-        config.compaction.target_solid_fraction)
+def deposit_width(radius: np.ndarray, grain_area: float, config: Config) -> float:
+    """Box width: the final width, widened so that compaction works in both directions;
+    ``grain_area`` is the total area of the grains that will replace the discs."""
+    final_area = grain_area / config.compaction.target_solid_fraction
     final_width = np.sqrt(final_area / config.box.aspect_ratio)
-    heap_fraction = SETTLED_DISC_FRACTION * (inscribed_area(radius, config.particles).sum()
-                                             / (np.pi * np.sum(radius**2)))
+    heap_fraction = SETTLED_DISC_FRACTION * grain_area / (np.pi * np.sum(radius**2))
     widen = np.sqrt(max(config.compaction.target_solid_fraction / heap_fraction, 1.0))
     return float(final_width * max(widen, 1.02))
 
@@ -88,14 +86,15 @@ def lattice(radius: np.ndarray, width: float, initial_fraction: float,
     return centres, width, height
 
 
-def deposit_discs(radius: np.ndarray, config: Config,
+def deposit_discs(radius: np.ndarray, grain_area: float, config: Config,
                   progress: Progress) -> tuple[Bodies, Walls, int]:
     """Settle the discs under gravity; return (discs at rest, walls, steps taken).
 
-    The top wall is lowered onto the heap at the end.
+    ``grain_area`` is the total area of the grains that will replace the discs (the heap's φ is
+    theirs). The top wall is lowered onto the heap at the end.
     """
     rng = stage_rng(config.seed, "pack", "deposit")
-    centres, width, height = lattice(radius, deposit_width(radius, config),
+    centres, width, height = lattice(radius, deposit_width(radius, grain_area, config),
                                      config.deposit.initial_solid_fraction, rng)
     discs = bodies_from_discs(radius, centres, config.particles.density)
     walls = box_walls(0.0, width, 0.0, height + 1.0)
@@ -104,7 +103,6 @@ def deposit_discs(radius: np.ndarray, config: Config,
                              tol=max(config.solver.tol, DEPOSIT_TOL),
                              max_iter=min(config.solver.max_iter, DEPOSIT_MAX_ITER))
     engine = Engine(discs, walls, params)
-    grain_area = inscribed_area(radius, config.particles).sum()
     target = config.compaction.target_solid_fraction
     rest = REST_ENERGY * g * radius.size * float(np.mean(discs.mass))
     max_steps = config.deposit.max_steps

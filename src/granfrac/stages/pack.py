@@ -2,8 +2,8 @@
 rescaled sample of polygons at the target solid fraction, written to ``pack.h5``.
 
 Phases, in order: (1) discs of diameters uniform in [1-a, 1+a] d placed on a loose lattice and
-settled under gravity in a box of four walls; (2) each disc replaced by the regular polygon
-inscribed in it; (3) compaction without gravity by the four walls, speeds set so that the box
+settled under gravity in a box of four walls; (2) each disc replaced by the grain inscribed in
+it: a regular polygon, or an irregular convex polygon (geometry.shapes); (3) compaction without gravity by the four walls, speeds set so that the box
 reaches the target aspect ratio when it reaches the target solid fraction, with (4) frictionless
 elastic mixing cycles; (5) stop at the target and zero every velocity; (6) clip the grains at
 the top and bottom walls into flat faces; (7) rescale to unit mean diameter and mass.
@@ -22,8 +22,9 @@ from granfrac.rng import stage_rng
 from granfrac.state import Bodies, Walls
 from granfrac.stages.compaction import compact, final_box
 from granfrac.stages.deposit import deposit_discs
-from granfrac.stages.sample import (discs_to_polygons, rescale_to_units, smooth_at_walls,
-                                    solid_fraction)
+from granfrac.stages.sources import file_packing, lattice_packing, voronoi_packing
+from granfrac.stages.sample import (discs_to_polygons, grain_shapes, rescale_to_units,
+                                    shape_areas, smooth_at_walls, solid_fraction)
 
 # The smoothed solid fraction is brought this close to the target by shrinking the box.
 PHI_TOLERANCE = 1e-3
@@ -63,20 +64,42 @@ def compact_and_smooth(bodies: Bodies, walls: Walls, config: Config, progress: P
     return smoothed, smoothed_walls, compaction, smoothing
 
 
-def run(config: Config, run_dir: Path, progress: Progress) -> Path:
-    """Build the packing of ``config`` and write ``run_dir/pack.h5``; return its path."""
-    run_dir = Path(run_dir)
-    run_dir.mkdir(parents=True, exist_ok=True)
+def generated_packing(config: Config, progress: Progress) -> tuple[Bodies, Walls, dict]:
+    """Phases 1–6 of the module docstring: (bodies, walls, stats) before the rescaling."""
     seed = config.seed
     radius = 0.5 * stage_rng(seed, "pack", "diameters").uniform(
         1.0 - config.particles.size_ratio, 1.0 + config.particles.size_ratio, config.particles.n)
-    discs, walls, deposit_steps = deposit_discs(radius, config, progress)
-    bodies = discs_to_polygons(discs, config.particles, stage_rng(seed, "pack", "orientation"))
+    shapes, angle = grain_shapes(radius, config.particles,
+                                 stage_rng(seed, "pack", "orientation"))
+    discs, walls, deposit_steps = deposit_discs(radius, float(shape_areas(shapes).sum()),
+                                                config, progress)
+    bodies = discs_to_polygons(discs, shapes, angle, config.particles.density)
     bodies, walls, compaction, smoothing = compact_and_smooth(bodies, walls, config, progress)
+    return bodies, walls, dict(deposit_steps=deposit_steps, **compaction, **smoothing)
+
+
+def run(config: Config, run_dir: Path, progress: Progress) -> Path:
+    """Build the packing of ``config`` and write ``run_dir/pack.h5``; return its path.
+
+    ``packing.source`` chooses the builder: the pipeline of the module docstring (the Voronoi
+    tessellation of stages.sources for ``particles.shape: voronoi``), a file or a lattice
+    (stages.sources); every packing is then rescaled to unit mean diameter and mass.
+    """
+    run_dir = Path(run_dir)
+    source = config.packing.source
+    if source == "file":
+        bodies, walls, stats = file_packing(config)
+    elif source == "lattice":
+        bodies, walls, stats = lattice_packing(config)
+    elif config.particles.shape == "voronoi":
+        bodies, walls, stats = voronoi_packing(config)
+    else:
+        bodies, walls, stats = generated_packing(config, progress)
     bodies, walls = rescale_to_units(bodies, walls)
     phi, aspect = solid_fraction(bodies, walls)
     attrs = dict(solid_fraction=phi, aspect_ratio=aspect, n_particles=bodies.n,
-                 deposit_steps=deposit_steps, **compaction, **smoothing)
+                 packing_source=source, shape=config.particles.shape, **stats)
+    run_dir.mkdir(parents=True, exist_ok=True)
     path = run_dir / "pack.h5"
-    write_pack(path, bodies, walls, config.to_yaml(), seed, attrs)
+    write_pack(path, bodies, walls, config.to_yaml(), config.seed, attrs)
     return path

@@ -8,6 +8,7 @@ import shapely
 from granfrac.config import Particles, Smoothing
 from granfrac.geometry.clip import clip_to_band
 from granfrac.geometry.polygon import bodies_from_shapes, polygon_properties, regular_polygon
+from granfrac.geometry.shapes import irregular_polygons
 from granfrac.state import DISC, WALL_BOTTOM, WALL_LEFT, WALL_RIGHT, WALL_TOP, Bodies, Walls
 
 # A vertex lies on a wall when it is this close to it (relative to d): the clipped faces are
@@ -19,32 +20,48 @@ MAX_DEPTH = 1.0
 
 
 def n_vertices(particles: Particles) -> int:
-    """Vertices of the grains' polygon (0 for discs)."""
+    """Vertices of the grains' regular polygon (0 for discs)."""
     return {"pentagon": 5, "polygon": particles.n_vertices, "disc": 0}[particles.shape]
 
 
-def inscribed_area(radius: np.ndarray, particles: Particles) -> np.ndarray:
-    """Area of the grain inscribed in each disc: n R² sin(2π/n) / 2, or π R² for discs."""
-    n = n_vertices(particles)
-    if n == 0:
-        return np.pi * radius**2
-    return 0.5 * n * radius**2 * np.sin(2.0 * np.pi / n)
+def grain_shapes(radius: np.ndarray, particles: Particles,
+                 rng: np.random.Generator) -> tuple[list, np.ndarray]:
+    """The grain that replaces each deposited disc of ``radius`` (N,), in the disc's frame, and
+    its orientation (N,): the regular polygon inscribed in the disc, an irregular polygon
+    inscribed in it (geometry.shapes), or the disc itself (its radius).
 
-
-def discs_to_polygons(discs: Bodies, particles: Particles, rng: np.random.Generator) -> Bodies:
-    """Replace each disc by the regular polygon inscribed in it (its vertices on the circle).
-
-    All polygons share ``particles.orientation``, or each takes a uniform random angle.
+    All polygons share ``particles.orientation``, or each takes a uniform random angle (over
+    the symmetry angle 2π/n of a regular n-gon, over 2π for irregular grains).
     """
-    n = n_vertices(particles)
-    if n == 0:
-        return discs.copy()
+    if particles.shape == "disc":
+        return [float(r) for r in radius], np.zeros(radius.size)
+    n = n_vertices(particles) if particles.shape != "irregular" else 1
     if particles.orientation == "random":
-        angle = rng.uniform(0.0, 2.0 * np.pi / n, discs.n)
+        angle = rng.uniform(0.0, 2.0 * np.pi / n, radius.size)
     else:
-        angle = np.full(discs.n, float(particles.orientation))
-    shapes = [regular_polygon(n, r) for r in discs.radius_bound]
-    return bodies_from_shapes(shapes, discs.center, angle, particles.density)
+        angle = np.full(radius.size, float(particles.orientation))
+    if particles.shape == "irregular":
+        return irregular_polygons(radius, particles, rng), angle
+    return [regular_polygon(n, r) for r in radius], angle
+
+
+def shape_areas(shapes: list) -> np.ndarray:
+    """(N,) area of each shape of ``grain_shapes``."""
+    return np.array([np.pi * s**2 if np.ndim(s) == 0 else polygon_properties(s)[0]
+                     for s in shapes])
+
+
+def discs_to_polygons(discs: Bodies, shapes: list, angle: np.ndarray, density: float) -> Bodies:
+    """Replace each disc by its grain of ``grain_shapes``, placed in the disc (the grain's
+    centroid, off the disc's centre for an irregular grain, moves with it)."""
+    if all(np.ndim(s) == 0 for s in shapes):
+        return discs.copy()
+    center = discs.center.copy()
+    for i, shape in enumerate(shapes):
+        centroid = polygon_properties(shape)[1]
+        c, s = np.cos(angle[i]), np.sin(angle[i])
+        center[i] += np.array([[c, -s], [s, c]]) @ centroid
+    return bodies_from_shapes(shapes, center, angle, density)
 
 
 def box_size(walls: Walls) -> tuple[float, float]:
