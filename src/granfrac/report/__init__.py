@@ -2,7 +2,8 @@
 
 ``run(run_dir)`` reads ``pack.h5``, ``bonds.h5`` and ``load.h5`` and writes into
 ``run_dir/report/``: ``stress_strain.png`` (the paper's Fig. 4a), ``broken_maps.png``
-(Fig. 4b), ``orientations.png`` (Fig. 3) and ``summary.json``. summary.json is written last, so
+(Fig. 4b), ``orientations.png`` (Fig. 3), the fragments and bursts of report.fracture and
+``summary.json``. summary.json is written last, so
 that its presence means the report is complete. Its warnings (a test loaded too fast to be
 quasi-static) also go to the ``granfrac`` logger, which the command line prints.
 """
@@ -22,6 +23,7 @@ from granfrac.io.pack import read_pack
 from granfrac.progress import Progress, null_progress
 from granfrac.report import figures
 from granfrac.report.fit import fit_young_modulus
+from granfrac.report.fracture import fracture_report
 from granfrac.report.outlines import grain_outlines, split_outlines
 from granfrac.report.summary import select_stages, summarize, write_summary
 
@@ -45,13 +47,15 @@ def run(run_dir: str | Path, progress: Progress = null_progress) -> Path:
         logger.warning(warning)
     stages = select_stages(load.series, load.snapshots)
     _draw_curve(load.series, stages, summary["contact_state"], out / "stress_strain.png")
-    progress("report", 1, 4)
+    progress("report", 1, 5)
     _draw_maps(pack.bodies, bonds, load, stages, out / "broken_maps.png")
-    progress("report", 2, 4)
+    progress("report", 2, 5)
     _draw_orientations(pack.bodies, bonds.bonds, load.snapshots, out / "orientations.png")
-    progress("report", 3, 4)
+    progress("report", 3, 5)
+    summary.update(fracture_report(pack, bonds, load, out))
+    progress("report", 4, 5)
     write_summary(summary, out / "summary.json")
-    progress("report", 4, 4)
+    progress("report", 5, 5)
     return out
 
 
