@@ -8,7 +8,7 @@
   Every face against a wall is flat by construction: no smoothing.
 - ``lattice_packing``: equal regular polygons (or discs) of circumradius ½ on a triangular
   lattice of spacing 1 + ``packing.gap``, in rows across a box of ``box.aspect_ratio``, walls
-  on the grains' extremes; then the smoothing of the generated packings.
+  on the grains' extremes; then the smoothing of the generated packings (for polygons).
 - ``file_packing``: the polygons of ``packing.file`` (io.polygons), checked (``check_grains``),
   in the file's box or their bounding box; then the smoothing of the generated packings.
 
@@ -104,7 +104,9 @@ def lattice_packing(config: Config) -> tuple[Bodies, Walls, dict]:
     bodies = bodies_from_shapes(shapes, center, 0.0, p.density)
     walls = box_walls(extent[:, 0].min(), extent[:, 2].max(), extent[:, 1].min(),
                       extent[:, 3].max())
-    bodies, walls, smoothing = smooth_at_walls(bodies, walls, config.smoothing)
+    smoothing = {}
+    if sides:  # a disc has no face to flatten
+        bodies, walls, smoothing = smooth_at_walls(bodies, walls, config.smoothing)
     return bodies, walls, dict(lattice_gap=config.packing.gap, lattice_per_row=per_row,
                                **smoothing)
 
