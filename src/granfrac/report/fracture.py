@@ -3,7 +3,7 @@ snapshot of load.h5 (its ``broken`` flags and bonds.h5's pairs), breakage bursts
 series.
 
 Writes ``fragments.png`` (the last snapshot coloured by fragment; the cumulative fragment-size
-distribution at each snapshot), ``bursts.png`` (the event-size distribution on log–log axes
+distribution at a few snapshots), ``bursts.png`` (the event-size distribution on log–log axes
 with its maximum-likelihood power law; the stress–strain curve with the event rate),
 ``fragments.csv`` (one row per snapshot) and ``bursts.csv`` (one row per event), and returns
 summary.json's ``fragments`` and ``bursts``.
@@ -28,6 +28,9 @@ from granfrac.report.outlines import grain_outlines, split_outlines
 # Fragments drawn in their own colours, the largest first; the others (single grains mostly)
 # are grey.
 COLOURED_FRAGMENTS = 20
+# Snapshots whose fragment-size distributions are drawn, spread over the test, the last one
+# among them.
+CURVES = 6
 # Bins of the event rate along the strain axis.
 RATE_BINS = 40
 
@@ -95,7 +98,7 @@ def _write_bursts_csv(events: Bursts, path: Path) -> None:
 def plot_fragments(bodies, snapshot, by_snapshot: list[Fragments], snapshots: list,
                    path: Path) -> Path:
     """Left: the grains of ``snapshot`` coloured by fragment (its fragments are the last of
-    ``by_snapshot``). Right: P(S >= s) of the fragments' area shares at every snapshot."""
+    ``by_snapshot``). Right: P(S >= s) of the fragments' area shares at CURVES snapshots."""
     fig = Figure(figsize=(12.0, 5.6), layout="compressed")
     ax_map, ax_cdf = fig.subplots(1, 2)
     final = by_snapshot[-1]
@@ -113,8 +116,10 @@ def plot_fragments(bodies, snapshot, by_snapshot: list[Fragments], snapshots: li
                      f"({int(np.sum(final.n_grains > 1))} of several grains); largest "
                      f"{final.largest_share:.1%} of the area\n(grey: single grains and "
                      f"fragments beyond the {COLOURED_FRAGMENTS} largest)", fontsize="medium")
-    shades = colormaps["viridis"](np.linspace(0.0, 0.9, len(by_snapshot)))
-    for f, s, shade in zip(by_snapshot, snapshots, shades):
+    shown = np.unique(np.linspace(0, len(snapshots) - 1, CURVES).round().astype(int))
+    shades = colormaps["viridis"](np.linspace(0.0, 0.9, shown.size))
+    for k, shade in zip(shown, shades):
+        f, s = by_snapshot[k], snapshots[k]
         share = np.sort(f.size / f.size.sum())
         ccdf = 1.0 - np.arange(share.size) / share.size
         ax_cdf.step(share, ccdf, where="post", color=shade, label=f"ε = {s.strain:.2e}: {f.n}")
@@ -122,7 +127,7 @@ def plot_fragments(bodies, snapshot, by_snapshot: list[Fragments], snapshots: li
     ax_cdf.set_yscale("log")
     ax_cdf.set_xlabel("fragment area / sample area, s")
     ax_cdf.set_ylabel("share of fragments of size ≥ s")
-    ax_cdf.set_title("Cumulative fragment-size distribution at each snapshot")
+    ax_cdf.set_title("Cumulative fragment-size distribution")
     ax_cdf.legend(fontsize="small", title="snapshot: fragments")
     return save(fig, path)
 

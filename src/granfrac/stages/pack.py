@@ -98,7 +98,8 @@ def run(config: Config, run_dir: Path, progress: Progress) -> Path:
     bodies, walls = rescale_to_units(bodies, walls)
     phi, aspect = solid_fraction(bodies, walls)
     attrs = dict(solid_fraction=phi, aspect_ratio=aspect, n_particles=bodies.n,
-                 packing_source=source, shape=config.particles.shape, **stats)
+                 packing_source=source,
+                 shape="file" if source == "file" else config.particles.shape, **stats)
     run_dir.mkdir(parents=True, exist_ok=True)
     path = run_dir / "pack.h5"
     write_pack(path, bodies, walls, config.to_yaml(), config.seed, attrs)
