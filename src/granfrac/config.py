@@ -52,18 +52,13 @@ class Particles(_Section):
     voronoi_gap: float | None = Field(None, ge=0, lt=0.5)
     voronoi_lloyd: int = Field(2, ge=0, le=50)
 
-    @field_validator("n_vertices_max")
+    @field_validator("n_vertices_max", "elongation_max")
     @classmethod
-    def _vertex_range(cls, value: int, info) -> int:
-        if value < info.data.get("n_vertices_min", 3):
-            raise ValueError("n_vertices_max < n_vertices_min")
-        return value
-
-    @field_validator("elongation_max")
-    @classmethod
-    def _elongation_range(cls, value: float, info) -> float:
-        if value < info.data.get("elongation_min", 1.0):
-            raise ValueError("elongation_max < elongation_min")
+    def _range(cls, value, info):
+        """A range's upper end below its lower end (``x_max < x_min``) is refused."""
+        lower = info.data.get(info.field_name.replace("_max", "_min"))
+        if lower is not None and value < lower:
+            raise ValueError(f"{info.field_name} < {info.field_name.replace('_max', '_min')}")
         return value
 
 

@@ -48,10 +48,10 @@ def read_polygons(path: str | Path) -> PolygonFile:
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputFileError(f"{path}: no such packing file (packing.file)") from None
     except (OSError, UnicodeDecodeError) as err:
-        raise InputFileError(f"{path}: cannot read the packing file ({err})") from None
+        problem = ("no such packing file (packing.file)" if isinstance(err, FileNotFoundError)
+                   else f"cannot read the packing file ({err})")
+        raise InputFileError(f"{path}: {problem}") from None
     suffix = path.suffix.lower()
     reader = {".wkt": _read_wkt, ".geojson": _read_geojson, ".json": _read_geojson,
               ".csv": _read_csv}.get(suffix)
