@@ -18,7 +18,7 @@ from granfrac.report.summary import (AT_PEAK_SHARE, CONTACT_STATE_ATTRS, JUST_BE
 SUMMARY_KEYS = {"n_particles", "solid_fraction", "coordination", "young_modulus", "peak_stress",
                 "peak_strain", "broken_fraction_at_peak", "broken_fraction_final", "steps",
                 "wall_time_s", "quasi_static_mismatch", "solver", "young_modulus_fit",
-                "contact_state", "affine_modulus", "warnings"}
+                "contact_state", "affine_modulus", "warnings", "fragments", "bursts"}
 
 
 def noisy_curve(slope: float, noise: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
