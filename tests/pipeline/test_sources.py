@@ -1,10 +1,12 @@
 """Packings built without deposit and compaction: Voronoi cells at their target φ, polygons
-from WKT, GeoJSON and CSV files (and the refusal of bad ones), triangular lattices."""
+from WKT, GeoJSON and CSV files (and the refusal of bad ones), triangular lattices; and
+(slow) irregular grains through the whole pack pipeline."""
 
 import json
 
 import numpy as np
 import pytest
+import shapely
 import yaml
 
 from conftest import invoke
@@ -171,3 +173,23 @@ def test_a_lattice_bonds_to_six_neighbours_in_the_interior(tmp_path):
                        axis=1)
     inner = interior[pairs[:, 0]] & interior[pairs[:, 1]]
     np.testing.assert_allclose(d[inner], 1.01, rtol=1e-12)
+
+
+@pytest.mark.slow
+def test_irregular_grains_pack_to_the_target_without_overlap(tmp_path):
+    config = config_file(tmp_path / "i.yaml", particles={
+        "n": 100, "shape": "irregular", "orientation": "random", "n_vertices_min": 4,
+        "n_vertices_max": 9, "elongation_max": 1.8, "angularity": 0.8},
+        compaction={"target_solid_fraction": 0.78})
+    result = invoke("pack", config, "--out", tmp_path / "run")
+    assert result.exit_code == 0, result.output
+    stored = read_pack(tmp_path / "run" / "pack.h5")
+    assert abs(stored.attrs["solid_fraction"] - 0.78) <= 1e-3  # pack.PHI_TOLERANCE
+    b = stored.bodies
+    counts = np.diff(b.vertex_offsets)
+    assert counts.min() >= 3 and counts.max() <= 9 + 2  # a clipped grain gains <= 2 vertices
+    polygons = [shapely.Polygon(b.world_polygon(i)) for i in range(b.n)]
+    tree = shapely.STRtree(polygons)
+    worst = max(polygons[a].intersection(polygons[c]).area / polygons[a].area
+                for a in range(b.n) for c in tree.query(polygons[a]) if c > a)
+    assert worst < 1e-4  # the overlap relaxation leaves at most 1e-6 d of interpenetration
