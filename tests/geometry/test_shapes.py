@@ -36,7 +36,7 @@ def generated(shape: str, **keys):
     radius = rng.uniform(0.25, 0.75, 60)
     discs = bodies_from_discs(radius, np.column_stack([np.arange(60) * 2.0, np.zeros(60)]))
     shapes, angle = grain_shapes(radius, config.particles, rng)
-    return discs_to_polygons(discs, shapes, angle, 1.0), radius, discs
+    return discs_to_polygons(discs, shapes, angle, config.particles), radius, discs
 
 
 def families(tmp_path):

@@ -45,7 +45,7 @@ def deposit_width(radius: np.ndarray, grain_area: float, config: Config) -> floa
     ``grain_area`` is the total area of the grains that will replace the discs."""
     final_area = grain_area / config.compaction.target_solid_fraction
     final_width = np.sqrt(final_area / config.box.aspect_ratio)
-    heap_fraction = SETTLED_DISC_FRACTION * grain_area / (np.pi * np.sum(radius**2))
+    heap_fraction = SETTLED_DISC_FRACTION * (grain_area / (np.pi * np.sum(radius**2)))
     widen = np.sqrt(max(config.compaction.target_solid_fraction / heap_fraction, 1.0))
     return float(final_width * max(widen, 1.02))
 

@@ -23,8 +23,9 @@ from granfrac.state import Bodies, Walls
 from granfrac.stages.compaction import compact, final_box
 from granfrac.stages.deposit import deposit_discs
 from granfrac.stages.sources import file_packing, lattice_packing, voronoi_packing
-from granfrac.stages.sample import (discs_to_polygons, grain_shapes, rescale_to_units,
-                                    shape_areas, smooth_at_walls, solid_fraction)
+from granfrac.stages.sample import (discs_to_polygons, grain_areas, grain_shapes,
+                                    rescale_to_units,
+                                    smooth_at_walls, solid_fraction)
 
 # The smoothed solid fraction is brought this close to the target by shrinking the box.
 PHI_TOLERANCE = 1e-3
@@ -71,9 +72,9 @@ def generated_packing(config: Config, progress: Progress) -> tuple[Bodies, Walls
         1.0 - config.particles.size_ratio, 1.0 + config.particles.size_ratio, config.particles.n)
     shapes, angle = grain_shapes(radius, config.particles,
                                  stage_rng(seed, "pack", "orientation"))
-    discs, walls, deposit_steps = deposit_discs(radius, float(shape_areas(shapes).sum()),
-                                                config, progress)
-    bodies = discs_to_polygons(discs, shapes, angle, config.particles.density)
+    area = grain_areas(radius, shapes, config.particles).sum()
+    discs, walls, deposit_steps = deposit_discs(radius, area, config, progress)
+    bodies = discs_to_polygons(discs, shapes, angle, config.particles)
     bodies, walls, compaction, smoothing = compact_and_smooth(bodies, walls, config, progress)
     return bodies, walls, dict(deposit_steps=deposit_steps, **compaction, **smoothing)
 

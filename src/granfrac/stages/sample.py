@@ -45,23 +45,29 @@ def grain_shapes(radius: np.ndarray, particles: Particles,
     return [regular_polygon(n, r) for r in radius], angle
 
 
-def shape_areas(shapes: list) -> np.ndarray:
-    """(N,) area of each shape of ``grain_shapes``."""
-    return np.array([np.pi * s**2 if np.ndim(s) == 0 else polygon_properties(s)[0]
-                     for s in shapes])
+def grain_areas(radius: np.ndarray, shapes: list, particles: Particles) -> np.ndarray:
+    """(N,) area of each grain of ``grain_shapes``: n R² sin(2π/n) / 2 for a regular n-gon,
+    π R² for a disc, the shoelace area of an irregular grain."""
+    if particles.shape == "irregular":
+        return np.array([polygon_properties(s)[0] for s in shapes])
+    n = n_vertices(particles)
+    if n == 0:
+        return np.pi * radius**2
+    return 0.5 * n * radius**2 * np.sin(2.0 * np.pi / n)
 
 
-def discs_to_polygons(discs: Bodies, shapes: list, angle: np.ndarray, density: float) -> Bodies:
-    """Replace each disc by its grain of ``grain_shapes``, placed in the disc (the grain's
-    centroid, off the disc's centre for an irregular grain, moves with it)."""
-    if all(np.ndim(s) == 0 for s in shapes):
+def discs_to_polygons(discs: Bodies, shapes: list, angle: np.ndarray,
+                      particles: Particles) -> Bodies:
+    """Replace each disc by its grain of ``grain_shapes``, placed in the disc: a regular polygon
+    on the disc's centre, an irregular grain with its centroid where it lies in the disc."""
+    if particles.shape == "disc":
         return discs.copy()
     center = discs.center.copy()
-    for i, shape in enumerate(shapes):
-        centroid = polygon_properties(shape)[1]
-        c, s = np.cos(angle[i]), np.sin(angle[i])
-        center[i] += np.array([[c, -s], [s, c]]) @ centroid
-    return bodies_from_shapes(shapes, center, angle, density)
+    if particles.shape == "irregular":
+        for i, shape in enumerate(shapes):
+            c, s = np.cos(angle[i]), np.sin(angle[i])
+            center[i] += np.array([[c, -s], [s, c]]) @ polygon_properties(shape)[1]
+    return bodies_from_shapes(shapes, center, angle, particles.density)
 
 
 def box_size(walls: Walls) -> tuple[float, float]:
