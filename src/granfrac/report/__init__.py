@@ -2,9 +2,10 @@
 
 ``run(run_dir)`` reads ``pack.h5``, ``bonds.h5`` and ``load.h5`` and writes into
 ``run_dir/report/``: ``stress_strain.png`` (the paper's Fig. 4a), ``broken_maps.png``
-(Fig. 4b), ``orientations.png`` (Fig. 3), for a Brazilian test ``force_displacement.png``, and
-``summary.json``. A test on a specimen cut from the packing (load.h5's ``specimen``) is drawn
-with the specimen's grains and bonds. summary.json is written last, so
+(Fig. 4b), ``orientations.png`` (Fig. 3), for a Brazilian test ``force_displacement.png``,
+the fragments and bursts of report.fracture, and ``summary.json``. A test on a specimen cut
+from the packing (load.h5's ``specimen``) is drawn with the specimen's grains and bonds.
+summary.json is written last, so
 that its presence means the report is complete. Its warnings (a test loaded too fast to be
 quasi-static) also go to the ``granfrac`` logger, which the command line prints.
 """
@@ -24,6 +25,7 @@ from granfrac.io.pack import read_pack
 from granfrac.progress import Progress, null_progress
 from granfrac.report import figures
 from granfrac.report.fit import fit_young_modulus
+from granfrac.report.fracture import fracture_report
 from granfrac.report.outlines import grain_outlines, split_outlines
 from granfrac.report.summary import select_stages, summarize, write_summary
 
@@ -52,13 +54,15 @@ def run(run_dir: str | Path, progress: Progress = null_progress) -> Path:
     if kind == "brazilian":
         figures.plot_force_displacement(load.series, summary["test"],
                                         out / "force_displacement.png")
-    progress("report", 1, 4)
+    progress("report", 1, 5)
     _draw_maps(bodies, bonds, load, stages, out / "broken_maps.png")
-    progress("report", 2, 4)
+    progress("report", 2, 5)
     _draw_orientations(bodies, bonds.bonds, load.snapshots, out / "orientations.png")
-    progress("report", 3, 4)
+    progress("report", 3, 5)
+    summary.update(fracture_report(bodies, bonds, load, out))
+    progress("report", 4, 5)
     write_summary(summary, out / "summary.json")
-    progress("report", 4, 4)
+    progress("report", 5, 5)
     return out
 
 

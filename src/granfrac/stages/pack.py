@@ -2,8 +2,8 @@
 rescaled sample of polygons at the target solid fraction, written to ``pack.h5``.
 
 Phases, in order: (1) discs of diameters uniform in [1-a, 1+a] d placed on a loose lattice and
-settled under gravity in a box of four walls; (2) each disc replaced by the regular polygon
-inscribed in it; (3) compaction without gravity by the four walls, speeds set so that the box
+settled under gravity in a box of four walls; (2) each disc replaced by the grain inscribed in
+it: a regular polygon, or an irregular convex polygon (geometry.shapes); (3) compaction without gravity by the four walls, speeds set so that the box
 reaches the target aspect ratio when it reaches the target solid fraction, with (4) frictionless
 elastic mixing cycles; (5) stop at the target and zero every velocity; (6) clip the grains at
 the top and bottom walls into flat faces; (7) rescale to unit mean diameter and mass.
@@ -27,8 +27,9 @@ from granfrac.state import Bodies, Walls
 from granfrac.stages.compaction import compact, final_box
 from granfrac.stages.deposit import deposit_discs
 from granfrac.stages.interrupt import Stopped, stop_requests
-from granfrac.stages.sample import (discs_to_polygons, rescale_to_units, smooth_at_walls,
-                                    solid_fraction)
+from granfrac.stages.sample import (discs_to_polygons, grain_areas, grain_shapes,
+                                    rescale_to_units, smooth_at_walls, solid_fraction)
+from granfrac.stages.sources import file_packing, lattice_packing, voronoi_packing
 
 # The smoothed solid fraction is brought this close to the target by shrinking the box.
 PHI_TOLERANCE = 1e-3
@@ -98,11 +99,15 @@ def compact_and_smooth(bodies: Bodies, walls: Walls, config: Config, progress: P
 def run(config: Config, run_dir: Path, progress: Progress) -> Path:
     """Build the packing of ``config`` and write ``run_dir/pack.h5``; return its path.
 
-    The sample at the end of the deposit and of each compaction round but the last is kept in
-    ``run_dir/pack_phase.h5`` (PHASE_FILE) until pack.h5 is written. On SIGINT or SIGTERM the
-    deposit or compaction ends its step and ``Interrupted`` is raised; run again with the same
-    pack keys, the stage starts from the end of the last phase kept and gives the same pack.h5
-    bit for bit (stages.interrupt).
+    ``packing.source`` chooses the builder: the pipeline of the module docstring (the Voronoi
+    tessellation of stages.sources for ``particles.shape: voronoi``), a file or a lattice
+    (stages.sources); every packing is then rescaled to unit mean diameter and mass.
+
+    The pipeline keeps the sample at the end of the deposit and of each compaction round but
+    the last in ``run_dir/pack_phase.h5`` (PHASE_FILE) until pack.h5 is written. On SIGINT or
+    SIGTERM the deposit or compaction ends its step and ``Interrupted`` is raised; run again
+    with the same pack keys, the stage starts from the end of the last phase kept and gives the
+    same pack.h5 bit for bit (stages.interrupt).
     """
     run_dir = Path(run_dir)
     with stop_requests() as stop:
@@ -122,13 +127,41 @@ PHASE_FILE = "pack_phase.h5"
 
 def _pack(config: Config, run_dir: Path, progress: Progress) -> Path:
     run_dir.mkdir(parents=True, exist_ok=True)
+    source = config.packing.source
+    if source == "file":
+        bodies, walls, stats = file_packing(config)
+    elif source == "lattice":
+        bodies, walls, stats = lattice_packing(config)
+    elif config.particles.shape == "voronoi":
+        bodies, walls, stats = voronoi_packing(config)
+    else:
+        bodies, walls, stats = generated_packing(config, run_dir, progress)
+    bodies, walls = rescale_to_units(bodies, walls)
+    phi, aspect = solid_fraction(bodies, walls)
+    attrs = dict(solid_fraction=phi, aspect_ratio=aspect, n_particles=bodies.n,
+                 packing_source=source,
+                 shape="file" if source == "file" else config.particles.shape, **stats)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    path = run_dir / "pack.h5"
+    write_pack(path, bodies, walls, config.to_yaml(), config.seed, attrs)
+    (run_dir / PHASE_FILE).unlink(missing_ok=True)
+    return path
+
+
+def generated_packing(config: Config, run_dir: Path,
+                      progress: Progress) -> tuple[Bodies, Walls, dict]:
+    """Phases 1–6 of the module docstring: (bodies, walls, stats) before the rescaling; the
+    end of the deposit and of each compaction round kept in ``run_dir/PHASE_FILE``, and taken
+    from there when it holds them."""
     seed = config.seed
+    radius = 0.5 * stage_rng(seed, "pack", "diameters").uniform(
+        1.0 - config.particles.size_ratio, 1.0 + config.particles.size_ratio, config.particles.n)
+    shapes, angle = grain_shapes(radius, config.particles,
+                                 stage_rng(seed, "pack", "orientation"))
     kept = _saved_phase(run_dir, config)
     if kept is None:
-        radius = 0.5 * stage_rng(seed, "pack", "diameters").uniform(
-            1.0 - config.particles.size_ratio, 1.0 + config.particles.size_ratio,
-            config.particles.n)
-        discs, walls, deposit_steps = deposit_discs(radius, config, progress)
+        area = grain_areas(radius, shapes, config.particles).sum()
+        discs, walls, deposit_steps = deposit_discs(radius, area, config, progress)
         _save_phase(run_dir, config, discs, walls, dict(phase="deposit",
                                                         deposit_steps=deposit_steps))
     else:
@@ -141,8 +174,7 @@ def _pack(config: Config, run_dir: Path, progress: Progress) -> Path:
                          totals=json.dumps(rounds.totals), rng=json.dumps(rounds.rng_state)))
 
     if kept is None or kept.attrs["phase"] == "deposit":
-        bodies = discs_to_polygons(discs, config.particles,
-                                   stage_rng(seed, "pack", "orientation"))
+        bodies = discs_to_polygons(discs, shapes, angle, config.particles)
         start = None
     else:
         a = kept.attrs
@@ -151,14 +183,7 @@ def _pack(config: Config, run_dir: Path, progress: Progress) -> Path:
                                             a["rounds"])
     bodies, walls, compaction, smoothing = compact_and_smooth(bodies, walls, config, progress,
                                                               start, save_round)
-    bodies, walls = rescale_to_units(bodies, walls)
-    phi, aspect = solid_fraction(bodies, walls)
-    attrs = dict(solid_fraction=phi, aspect_ratio=aspect, n_particles=bodies.n,
-                 deposit_steps=deposit_steps, **compaction, **smoothing)
-    path = run_dir / "pack.h5"
-    write_pack(path, bodies, walls, config.to_yaml(), seed, attrs)
-    (run_dir / PHASE_FILE).unlink(missing_ok=True)
-    return path
+    return bodies, walls, dict(deposit_steps=deposit_steps, **compaction, **smoothing)
 
 
 def _save_phase(run_dir: Path, config: Config, bodies: Bodies, walls: Walls,
