@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from scipy.special import zeta
 
-from granfrac.fracture import MIN_TAIL, bursts, fit_power_law, fragments, power_law_ccdf
+from granfrac.fracture import (MIN_TAIL, BurstTracker, bursts, bursts_from_table,
+                               fit_power_law, fragments, power_law_ccdf)
 
 
 def two_interactions_per_pair(pairs):
@@ -78,6 +79,25 @@ def test_breakage_at_the_first_record_starts_an_event_at_step_zero():
     np.testing.assert_array_equal(events.start_step, [0, 20])
     np.testing.assert_array_equal(events.size, [4, 3])
     np.testing.assert_array_equal(events.energy, [0.0, 0.0])  # not recorded
+
+
+def test_the_tracker_groups_consecutive_breaking_steps_and_survives_a_checkpoint():
+    # interactions broken at steps 1..12; each released 0.5 of energy
+    broken_now = [0, 2, 3, 0, 1, 0, 0, 3, 1, 2, 0, 4]
+    tracker = BurstTracker()
+    released = 0.0
+    for step, n in enumerate(broken_now, start=1):
+        released += 0.5 * n
+        tracker.update(step, 1e-5 * step, n, released)
+        if step == 8:  # a checkpoint inside the third event: the state carries it
+            tracker = BurstTracker.from_state(tracker.state())
+    events = bursts_from_table(tracker.table(len(broken_now)))
+    np.testing.assert_array_equal(events.start_step, [2, 5, 8, 12])
+    np.testing.assert_array_equal(events.duration, [2, 1, 3, 1])  # the last one still open
+    np.testing.assert_array_equal(events.size, [5, 1, 6, 4])
+    np.testing.assert_allclose(events.energy, [2.5, 0.5, 3.0, 2.0])
+    np.testing.assert_allclose(events.start_strain, [2e-5, 5e-5, 8e-5, 12e-5])
+    assert events.size.sum() == sum(broken_now)
 
 
 def draw_discrete_power_law(alpha, s_min, n, rng, s_max=10**6):

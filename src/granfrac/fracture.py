@@ -4,12 +4,13 @@
   are the pairs joined by at least one intact cohesive interaction (scipy.sparse.csgraph). A
   grain that has lost all its bonds is a fragment of its own. A fragment's size is its area
   (the sum of its grains' areas).
-- Bursts (the acoustic-emission analogue of rock physics): maximal runs of consecutive records
-  in which interactions broke. The load stage records every ``loading.record_every`` steps, so
-  an event is known to that resolution: it starts at the record before its first breaking record
-  and ends at its last one; its size is the number of interactions broken over the run, its
-  energy the increase of ``released_breakage`` (the elastic energy the interactions held when
-  they broke, nscd.energy) over the run.
+- Bursts (the acoustic-emission analogue of rock physics): maximal runs of consecutive steps
+  in which interactions broke, followed by the load stage at every step (``BurstTracker``, in
+  load.h5's ``bursts``): an event starts at its first breaking step and lasts to its last one;
+  its size is the number of interactions broken over the run, its energy the increase of
+  ``released_breakage`` (the elastic energy the interactions held when they broke,
+  nscd.energy) over the run. For a load.h5 without them, ``bursts`` finds the events of the
+  records (every ``loading.record_every`` steps) instead, to that resolution.
 - Power law: the discrete maximum-likelihood exponent of Clauset, Shalizi & Newman, SIAM Rev.
   51 (2009) 661, Eq. (3.5): P(s) = s^−α / ζ(α, s_min) for s >= s_min, α maximising
   L(α) = −n ln ζ(α, s_min) − α Σ ln s_k, its standard error 1 / sqrt(−L''(α)), and s_min the
@@ -19,7 +20,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import minimize_scalar
@@ -83,6 +84,66 @@ class Bursts:
     @property
     def n(self) -> int:
         return int(self.size.size)
+
+
+BURST_FIELDS = ("start_step", "start_strain", "duration", "size", "energy")
+
+
+@dataclass
+class BurstTracker:
+    """The breakage events of a running test, step by step (module docstring); ``state`` and
+    ``from_state`` carry it through a checkpoint."""
+
+    events: list = field(default_factory=list)  # closed events, rows of BURST_FIELDS
+    start_step: int = -1  # the open event's first step, -1 when none is open
+    start_strain: float = 0.0
+    size: int = 0
+    released_at_start: float = 0.0
+    released: float = 0.0  # released_breakage at the end of the last step seen
+
+    def update(self, step: int, strain: float, n_broken_now: int, released: float) -> None:
+        """After step ``step`` (at ``strain``), in which ``n_broken_now`` interactions broke and
+        the released energy reached ``released``."""
+        if n_broken_now:
+            if self.start_step < 0:
+                self.start_step, self.start_strain, self.size = step, strain, 0
+                self.released_at_start = self.released
+            self.size += n_broken_now
+        elif self.start_step >= 0:
+            self.events.append((self.start_step, self.start_strain, step - self.start_step,
+                                self.size, self.released - self.released_at_start))
+            self.start_step = -1
+        self.released = released
+
+    def table(self, step: int) -> dict[str, np.ndarray]:
+        """The events so far, an open one closed at ``step`` (the last step taken)."""
+        rows = list(self.events)
+        if self.start_step >= 0:
+            rows.append((self.start_step, self.start_strain, step + 1 - self.start_step,
+                         self.size, self.released - self.released_at_start))
+        columns = np.array(rows, dtype=np.float64).reshape(-1, len(BURST_FIELDS)).T
+        return dict(zip(BURST_FIELDS, columns))
+
+    def state(self) -> dict[str, np.ndarray]:
+        return dict(burst_events=np.array(self.events, dtype=np.float64).reshape(-1, 5),
+                    burst_open=np.array([self.start_step, self.start_strain, self.size,
+                                         self.released_at_start, self.released]))
+
+    @classmethod
+    def from_state(cls, state: dict[str, np.ndarray]) -> "BurstTracker":
+        start, strain, size, at_start, released = (float(x) for x in state["burst_open"])
+        events = [(int(a), b, int(c), int(d), e) for a, b, c, d, e in state["burst_events"]]
+        return cls(events=events, start_step=int(start), start_strain=strain, size=int(size),
+                   released_at_start=at_start, released=released)
+
+
+def bursts_from_table(table: dict[str, np.ndarray]) -> Bursts:
+    """The Bursts of load.h5's per-step ``bursts`` table (BurstTracker.table)."""
+    return Bursts(start_step=table["start_step"].astype(np.int64),
+                  start_strain=np.asarray(table["start_strain"], dtype=np.float64),
+                  duration=table["duration"].astype(np.int64),
+                  size=table["size"].astype(np.int64),
+                  energy=np.asarray(table["energy"], dtype=np.float64))
 
 
 def bursts(series: dict[str, np.ndarray]) -> Bursts:

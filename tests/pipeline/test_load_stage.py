@@ -8,8 +8,10 @@ import pytest
 
 from conftest import few_grains, invoke, with_config, write_config
 from granfrac.config import config_from_yaml_text
+from granfrac.fracture import bursts_from_table, fragments
 from granfrac.io.bonds import read_bonds
 from granfrac.io.load import read_load
+from granfrac.io.pack import read_pack
 from granfrac.progress import null_progress
 from granfrac.stages import load as load_stage
 
@@ -106,6 +108,30 @@ def test_energy_balance_closes_at_every_record(loaded_run):
                                atol=1e-12)
 
 
+def test_bursts_and_fragments_are_in_load_h5(loaded_run):
+    """Breakage events step by step add up to the broken interactions, do not overlap and
+    start where the records see breakage; the fragments at each snapshot are the components
+    of its intact bonds (fracture.fragments, tested on constructed graphs)."""
+    stored = read_load(loaded_run / "load.h5")
+    events = bursts_from_table(stored.bursts)
+    final = int(stored.series["n_broken"][-1])
+    assert events.n > 1 and events.size.sum() == final
+    ends = events.start_step + events.duration
+    assert np.all(events.start_step[1:] > ends[:-1])  # a step without breakage between
+    first_record = stored.series["step"][np.argmax(stored.series["n_broken"] > 0)]
+    assert first_record - 100 < events.start_step[0] <= first_record  # record_every 100
+    bonds = read_bonds(loaded_run / "bonds.h5").bonds
+    area = np.pi * read_pack(loaded_run / "pack.h5").bodies.radius_eq ** 2
+    table = stored.fragments
+    np.testing.assert_array_equal(table["step"], [s.step for s in stored.snapshots])
+    for k, snapshot in enumerate(stored.snapshots):
+        found = fragments(area, bonds.i, bonds.j, ~snapshot.broken)
+        assert table["n_fragments"][k] == found.n
+        np.testing.assert_allclose(table["sizes"][table["offsets"][k]:table["offsets"][k + 1]],
+                                   found.size)
+    assert table["n_fragments"][0] == 1 and table["n_fragments"][-1] > 1
+
+
 class Interrupt(Exception):
     pass
 
@@ -135,6 +161,9 @@ def test_resume_continues_a_killed_run_to_the_same_series(loaded_run, tmp_path):
     for name in reference.series:
         if name not in ("wall_time",):
             np.testing.assert_array_equal(resumed.series[name], reference.series[name], name)
+    for table in ("bursts", "fragments"):
+        for name, values in getattr(reference, table).items():
+            np.testing.assert_array_equal(getattr(resumed, table)[name], values, name)
     assert len(resumed.snapshots) == len(reference.snapshots)
     np.testing.assert_array_equal(resumed.snapshots[-1].center, reference.snapshots[-1].center)
     np.testing.assert_array_equal(resumed.snapshots[-1].broken, reference.snapshots[-1].broken)

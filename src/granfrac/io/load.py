@@ -11,6 +11,11 @@ Layout, besides the common attributes of every granfrac file:
 - ``snapshots/<k>`` (k = 00000, 00001, ... in time order): attrs ``step``, ``time``,
   ``strain`` and the datasets of :class:`Snapshot`;
 - ``checkpoint``: the named arrays the load stage resumes from, attr ``step``;
+- ``bursts/<name>``: the breakage events of the test, step by step (granfrac.fracture,
+  BURST_FIELDS: start_step, start_strain, duration, size, energy), one entry per event;
+- ``fragments/<name>``: the fragments at each snapshot (granfrac.fracture): ``step``,
+  ``n_fragments``, ``largest_share`` (S,), and their areas by decreasing size, ``sizes``, with
+  ``offsets`` (S + 1,) giving each snapshot's run of them;
 - ``specimen`` (tests other than the uniaxial one, stages.labtests): ``specimen/walls/...``, the
   walls as the test set them; for a specimen cut from the packing (the Brazilian disc) also
   ``specimen/bodies/...`` and ``specimen/bonds/...`` as in pack.h5 and bonds.h5, and
@@ -95,6 +100,8 @@ class LoadFile:
     seed: int
     checkpoint_step: int | None = None
     specimen: Specimen | None = None
+    bursts: dict[str, np.ndarray] | None = None
+    fragments: dict[str, np.ndarray] | None = None
 
 
 def write_load(
@@ -107,6 +114,8 @@ def write_load(
     parent: str | Path | None,
     attrs: dict,
     specimen: Specimen | None = None,
+    bursts: dict[str, np.ndarray] | None = None,
+    fragments: dict[str, np.ndarray] | None = None,
 ) -> Path:
     """Write a whole load.h5 atomically; the checkpoint's ``step`` is ``attrs["steps"]``.
 
@@ -133,6 +142,11 @@ def write_load(
                 group.create_dataset(name, data=np.asarray(values))
         if specimen is not None:
             _write_specimen(h5.create_group("specimen"), specimen)
+        for name, arrays in (("bursts", bursts), ("fragments", fragments)):
+            if arrays is not None:
+                group = h5.create_group(name)
+                for key, values in arrays.items():
+                    group.create_dataset(key, data=np.asarray(values))
     return path
 
 
@@ -153,9 +167,13 @@ def read_load(path: str | Path) -> LoadFile:
             checkpoint = {name: group[name][()] for name in group}
             checkpoint_step = int(require_attr(group, "step"))
         specimen = _read_specimen(h5["specimen"]) if "specimen" in h5 else None
+        bursts, fragments = ({key: group[key][()] for key in group} if name in h5 else None
+                             for name, group in (("bursts", h5.get("bursts")),
+                                                 ("fragments", h5.get("fragments"))))
     return LoadFile(series=series, snapshots=snapshots, checkpoint=checkpoint, attrs=attrs,
                     config_yaml=header.config_yaml, seed=int(header.seed),
-                    checkpoint_step=checkpoint_step, specimen=specimen)
+                    checkpoint_step=checkpoint_step, specimen=specimen, bursts=bursts,
+                    fragments=fragments)
 
 
 @dataclass

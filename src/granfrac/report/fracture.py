@@ -21,7 +21,8 @@ from matplotlib.collections import PolyCollection
 from matplotlib.figure import Figure
 
 from granfrac.curve import axial_stress
-from granfrac.fracture import Bursts, Fragments, bursts, fit_power_law, fragments, power_law_ccdf
+from granfrac.fracture import (Bursts, Fragments, bursts, bursts_from_table, fit_power_law,
+                               fragments, power_law_ccdf)
 from granfrac.report.figures import RED, save
 from granfrac.report.outlines import grain_outlines, split_outlines
 
@@ -43,15 +44,18 @@ def fracture_report(bodies, bonds, load, out: Path) -> dict:
     i, j = bonds.bonds.i, bonds.bonds.j
     by_snapshot = [fragments(area, i, j, ~np.asarray(s.broken, dtype=bool))
                    for s in load.snapshots]
-    events = bursts(load.series)
+    if load.bursts is not None:  # followed step by step by the load stage
+        events, resolution = bursts_from_table(load.bursts), 1
+    else:  # an older load.h5: the events of its records
+        events = bursts(load.series)
+        steps = np.asarray(load.series["step"])
+        resolution = int(np.median(np.diff(steps))) if steps.size > 1 else None
     law = fit_power_law(events.size)
-    steps = np.asarray(load.series["step"])
-    record_every = int(np.median(np.diff(steps))) if steps.size > 1 else None
     _write_fragments_csv(load.snapshots, by_snapshot, out / "fragments.csv")
     _write_bursts_csv(events, out / "bursts.csv")
     plot_fragments(bodies, load.snapshots[-1], by_snapshot, load.snapshots,
                    out / "fragments.png")
-    plot_bursts(load.series, events, law, out / "bursts.png")
+    plot_bursts(load.series, events, law, out / "bursts.png", resolution)
     final = by_snapshot[-1]
     return {
         "fragments": {
@@ -65,7 +69,7 @@ def fracture_report(bodies, bonds, load, out: Path) -> dict:
         },
         "bursts": {
             "n_events": events.n,
-            "resolution_steps": record_every,
+            "resolution_steps": resolution,
             "largest_size": int(events.size.max()) if events.n else 0,
             "total_energy": float(events.energy.sum()),
             "size_power_law": law.summary(),
@@ -134,9 +138,10 @@ def plot_fragments(bodies, snapshot, by_snapshot: list[Fragments], snapshots: li
     return save(fig, path)
 
 
-def plot_bursts(series: dict, events: Bursts, law, path: Path) -> Path:
+def plot_bursts(series: dict, events: Bursts, law, path: Path, resolution: int | None = 1) -> Path:
     """Left: P(S >= s) of the event sizes with the fitted power law. Right: the stress–strain
-    curve and the event rate (events per unit strain) against strain."""
+    curve and the event rate (events per unit strain) against strain. ``resolution``: the steps
+    between the checks for breakage that grouped the events (1: step by step)."""
     fig = Figure(figsize=(12.0, 5.0), layout="compressed")
     ax_size, ax_curve = fig.subplots(1, 2)
     if events.n:
@@ -152,9 +157,11 @@ def plot_bursts(series: dict, events: Bursts, law, path: Path) -> Path:
                              f"{law.n_tail} events)")
     ax_size.set_xlabel("interactions broken in the event, s")
     ax_size.set_ylabel("share of events of size ≥ s")
-    ax_size.set_title("Breakage events (consecutive breaking records)"
+    grouped = "steps" if resolution == 1 else "records"
+    ax_size.set_title(f"Breakage events (consecutive breaking {grouped})"
                       + ("" if law.alpha is not None else ": too few for a power-law fit"))
-    ax_size.legend(fontsize="small")
+    if events.n:
+        ax_size.legend(fontsize="small")
     strain = np.asarray(series["strain"])
     ax_curve.plot(strain, axial_stress(series), color="k", lw=1.0)
     ax_curve.set_xlabel("axial strain ε")

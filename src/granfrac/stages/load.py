@@ -27,6 +27,7 @@ from granfrac.config import Config, apply_overrides, config_from_yaml_text, diff
 from granfrac.curve import axial_stress, peak_index, quasi_static_warning
 from granfrac.errors import (CheckpointError, ConfigError, InputFileError, Interrupted,
                              SimulationError)
+from granfrac.fracture import BurstTracker, fragments
 from granfrac.io.bonds import BondsFile, read_bonds
 from granfrac.io.hdf5 import file_sha256, read_attrs
 from granfrac.io.load import SERIES, LoadFile, Snapshot, read_load, write_load
@@ -100,6 +101,7 @@ class Test:
     non_converged: int = 0
     wall_time: float = 0.0
     kinetic0: float = 0.0
+    bursts: BurstTracker = field(default_factory=BurstTracker)
 
 
 def _strain(engine: Engine, test: Test) -> float:
@@ -195,7 +197,7 @@ def _checkpoint(engine: Engine, test: Test) -> dict[str, np.ndarray]:
                                 test.wall_time, test.width, test.height, test.top0,
                                 test.kinetic0]),
                 energy=np.array([engine.energy[name] for name in ENERGY_TERMS]),
-                **engine.kept_contacts())
+                **engine.kept_contacts(), **test.bursts.state())
 
 
 def _restore(engine: Engine, checkpoint: dict[str, np.ndarray], test: Test) -> None:
@@ -212,6 +214,8 @@ def _restore(engine: Engine, checkpoint: dict[str, np.ndarray], test: Test) -> N
                              checkpoint["q_ref"])
         if "q_narrow" in checkpoint:
             engine.restore_kept_contacts(checkpoint)
+        if "burst_open" in checkpoint:
+            test.bursts = BurstTracker.from_state(checkpoint)
         step, n_broken, sum_iterations, non_converged = (int(x) for x in checkpoint["counters"])
         (engine.time, test.peak_stress, test.max_residual, test.wall_time, test.width,
          test.height, test.top0, test.kinetic0) = (float(x) for x in checkpoint["reals"])
@@ -232,8 +236,21 @@ def _write(path: Path, engine: Engine, test: Test, config_yaml: str, seed: int, 
                  max_residual=test.max_residual, n_interactions=engine.bonds.n,
                  overrides=overrides, **process_attrs(), **lab.attrs())
     series = {name: np.array(values) for name, values in test.records.items()}
-    write_load(path, series, all_snapshots(test), _checkpoint(engine, test), config_yaml, seed,
-               parent, attrs, lab.specimen)
+    snapshots = all_snapshots(test)
+    write_load(path, series, snapshots, _checkpoint(engine, test), config_yaml, seed,
+               parent, attrs, lab.specimen, bursts=test.bursts.table(steps),
+               fragments=_fragments(engine, snapshots))
+
+
+def _fragments(engine: Engine, snapshots: list[Snapshot]) -> dict[str, np.ndarray]:
+    """load.h5's ``fragments``: the fragments of the sample at each snapshot (fracture)."""
+    area = np.pi * engine.radius_eq ** 2
+    found = [fragments(area, engine.bonds.i, engine.bonds.j, ~s.broken) for s in snapshots]
+    return dict(step=np.array([s.step for s in snapshots], dtype=np.int64),
+                n_fragments=np.array([f.n for f in found], dtype=np.int64),
+                largest_share=np.array([f.largest_share for f in found]),
+                offsets=np.cumsum([0] + [f.n for f in found], dtype=np.int64),
+                sizes=np.concatenate([f.size for f in found] or [np.zeros(0)]))
 
 
 def mark_failed(path: Path, parent: Path, err: SimulationError) -> None:
@@ -242,7 +259,8 @@ def mark_failed(path: Path, parent: Path, err: SimulationError) -> None:
     stored = read_load(path)
     attrs = dict(stored.attrs, status="failed", stop_reason=str(err))
     write_load(path, stored.series, stored.snapshots, stored.checkpoint, stored.config_yaml,
-               stored.seed, parent, attrs, stored.specimen)
+               stored.seed, parent, attrs, stored.specimen, bursts=stored.bursts,
+               fragments=stored.fragments)
 
 
 def resume_state(path: Path, engine: Engine, test: Test, snapshot_every: int) -> None:
@@ -409,6 +427,8 @@ def _load(parent: Path, progress: Progress, resume: bool, out: Path | None,
             test.max_residual = max(test.max_residual, stats.residual)
             test.non_converged += not stats.converged
             step = engine.step_count
+            test.bursts.update(step, _strain(engine, test), stats.n_broken_now,
+                               engine.energy["released_breakage"])
             if step % loading.record_every == 0:
                 strain, stress = _record(engine, test, stats, energy, lab)
                 if stress > test.peak_stress:
