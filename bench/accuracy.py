@@ -1,8 +1,9 @@
 """Error against run time of the load stage: time step, solver tolerance and loading speed.
 
 One sample, the demo's (configs/demo.yaml: 400 grains, seed 2016), is packed once and bonded
-once, and cached under bench/out/accuracy/sample. Each ladder of LADDERS varies one setting (the
-last one two together), the others keeping their CENTRE values; every run is the load stage on
+once, and cached under bench/out/accuracy/sample. Each ladder of LADDERS varies one setting (or
+two together), the others keeping their CENTRE values or the ladder's own (the ladders of the
+velocity stop test, solver.criterion); every run is the load stage on
 a copy of the sample whose stored config (pack.h5 and bonds.h5) carries the setting. So that the
 runs compare, they all record every RECORD_STRAIN of strain, stop at MAX_STRAIN (past the peak
 and the load drops after it) unless the sample has lost all but STOP_DROP of its peak stress,
@@ -22,7 +23,7 @@ time since the start) is skipped. At the end the tables are printed and written 
 bench/out/accuracy/table.md, and docs/accuracy.png draws the errors against the CPU time of the
 load stage (single-threaded, so its wall time on an idle core) and the stress–strain curves.
 
-    .venv/bin/python bench/accuracy.py [--budget 55] [--report-only]
+    .venv/bin/python bench/accuracy.py [--budget 55] [--ladders NAME ...] [--report-only]
 """
 
 from __future__ import annotations
@@ -54,40 +55,52 @@ SAMPLE = OUT / "sample"
 RESULTS = OUT / "runs.jsonl"
 FIGURE = ROOT / "docs" / "accuracy.png"
 
-# Each ladder: its name, the config keys it sets (together, to one value) and the values,
-# coarsest first; the last is the reference. A ladder's other keys keep their CENTRE values, the
-# middle rung of each ladder, so that the centre run is a rung of all of them and runs once.
-# Under the relative-change stop of the solver, a slower loading is also a looser solve (see
-# docs/accuracy.md), so the last ladder slows the loading with the tolerance in proportion.
-CENTRE = {"time.dt": 0.1, "solver.tol": 1e-4, "loading.velocity": 1e-4}
-LADDERS = {
-    "dt": (("time.dt",), (0.4, 0.2, 0.1, 0.05, 0.025)),
-    "tol": (("solver.tol",), (1e-2, 1e-3, 1e-4, 1e-5, 1e-6)),
-    "V": (("loading.velocity",), (1e-3, 3e-4, 1e-4, 3e-5, 1e-5)),
-    "V, tol = V": (("loading.velocity", "solver.tol"), (1e-3, 3e-4, 1e-4, 3e-5, 1e-5)),
+# Each ladder: its name, the config keys it sets (together, to one value), the values, coarsest
+# first (the last is the reference), and settings of its own. A ladder's other keys keep their
+# CENTRE values, the middle rung of the first four ladders, so that the centre run is a rung of
+# all of them and runs once. Under the impulse stop test a slower loading is also a looser solve
+# (docs/accuracy.md), so "V, tol = V" slows the loading with the tolerance in proportion; the
+# last two ladders use the velocity stop test, whose tolerance does not follow the speed.
+CENTRE = {"time.dt": 0.1, "solver.criterion": "impulse", "solver.tol": 1e-4,
+          "loading.velocity": 1e-4}
+SPEEDS = (1e-3, 3e-4, 1e-4, 3e-5, 1e-5)
+VELOCITY = {"solver.criterion": "velocity"}
+VELOCITY_TOL = 1e-4  # the centre of the velocity ladders (E_M within 1.5% of tight solves)
+ALL_LADDERS = {
+    "dt": (("time.dt",), (0.4, 0.2, 0.1, 0.05, 0.025), {}),
+    "tol": (("solver.tol",), (1e-2, 1e-3, 1e-4, 1e-5, 1e-6), {}),
+    "V": (("loading.velocity",), SPEEDS, {}),
+    "V, tol = V": (("loading.velocity", "solver.tol"), SPEEDS, {}),
+    "velocity tol": (("solver.tol",), (1e-3, 1e-4, 1e-5, 1e-6, 1e-7), VELOCITY),
+    "V, velocity tol": (("loading.velocity",), SPEEDS,
+                        {**VELOCITY, "solver.tol": VELOCITY_TOL}),
 }
+LADDERS = ALL_LADDERS  # those of this invocation (--ladders)
 RECORD_STRAIN = 5e-6
-MAX_STRAIN = 4e-3
+MAX_STRAIN = 6.5e-3
 STOP_DROP = 0.05
 NEVER = 10**9  # steps between snapshots and checkpoints: none on the way
 PEAK_WINDOW = 1.2  # the whole-curve error runs up to this multiple of the reference peak strain
 
 
-def run_name(settings: dict[str, float]) -> str:
-    """A run's name: its three settings, e.g. ``dt=0.1_tol=0.0001_velocity=0.0001``."""
-    return "_".join(f"{key.split('.')[1]}={value:g}" for key, value in settings.items())
+def run_name(settings: dict[str, float | str]) -> str:
+    """A run's name: its settings, e.g. ``dt=0.1_criterion=impulse_tol=0.0001_velocity=0.0001``."""
+    return "_".join(f"{key.split('.')[1]}={value:g}" if not isinstance(value, str)
+                    else f"{key.split('.')[1]}={value}" for key, value in settings.items())
 
 
 def ladder_settings(ladder: str, value: float) -> dict[str, float]:
-    """The settings of one rung: the ladder's keys at ``value``, the others at CENTRE's."""
-    return {**CENTRE, **{key: value for key in LADDERS[ladder][0]}}
+    """The settings of one rung: the ladder's keys at ``value``, the others at the ladder's own
+    or CENTRE's."""
+    keys, _, own = LADDERS[ladder]
+    return {**CENTRE, **own, **{key: value for key in keys}}
 
 
 def all_settings() -> list[dict[str, float]]:
     """Every distinct run, in running order: rung by rung across the ladders, coarsest first,
     so that the costly fine ends (the references) come last and a budget cuts them alike."""
     runs = []
-    for rung in zip(*(values for _, values in LADDERS.values())):
+    for rung in zip(*(values for _, values, _ in LADDERS.values())):
         for ladder, value in zip(LADDERS, rung):
             if ladder_settings(ladder, value) not in runs:
                 runs.append(ladder_settings(ladder, value))
@@ -168,7 +181,7 @@ def estimated_time(settings: dict[str, float], done: dict[str, dict], height: fl
     extrapolated log-linearly in the setting from the two nearest when there are two (a
     tighter tolerance costs more sweeps per step, and the extrapolation says how many more).
     """
-    ladder, value = next((ladder, value) for ladder, (_, values) in LADDERS.items()
+    ladder, value = next((ladder, value) for ladder, (_, values, _) in LADDERS.items()
                          for value in values if ladder_settings(ladder, value) == settings)
     rungs = sorted((abs(np.log(v / value)), v, r["summary"]["wall_time_s"] / r["summary"]["steps"])
                    for v in LADDERS[ladder][1]
@@ -258,7 +271,7 @@ def ladder_rows(results: dict[str, dict]) -> dict[str, list[tuple[float, dict | 
     comparison None if the rung has not run and the run's line if it failed. The reference is
     the finest rung that has finished."""
     rows = {}
-    for ladder, (_, values) in LADDERS.items():
+    for ladder, (_, values, _) in LADDERS.items():
         runs = [(value, results.get(run_name(ladder_settings(ladder, value))))
                 for value in values]
         finished = [run for _, run in runs if run and "failed" not in run]
@@ -339,7 +352,7 @@ def figure(rows: dict[str, list[tuple[float, dict | None]]], results: dict[str, 
     fig = plt.figure(figsize=(12, 12), layout="constrained")
     above, below = fig.subfigures(2, 1, height_ratios=(2.3, 1))
     axes = above.subplots(2, 2, sharex=True)
-    colours = dict(zip(LADDERS, ("C0", "C1", "C2", "C3")))
+    colours = {ladder: f"C{i}" for i, ladder in enumerate(LADDERS)}
     for ax, (measure, title) in zip(axes.flat, PANELS):
         for ladder, rungs in rows.items():
             done = [(value, c) for value, c in rungs if c and "failed" not in c]
@@ -359,8 +372,8 @@ def figure(rows: dict[str, list[tuple[float, dict | None]]], results: dict[str, 
     for ax in axes[1]:
         ax.set_xlabel("run time of the load stage (CPU s; dotted: the reference's)")
     axes[0, 0].legend(title="ladder")
-    curves = below.subplots(1, len(LADDERS), sharey=True)
-    for ax, (ladder, (_, values)) in zip(curves, LADDERS.items()):
+    curves = below.subplots(1, len(LADDERS), sharey=True, squeeze=False)[0]
+    for ax, (ladder, (_, values, _)) in zip(curves, LADDERS.items()):
         for value in values:
             run = results.get(run_name(ladder_settings(ladder, value)))
             if run and "failed" not in run:
@@ -392,9 +405,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--budget", type=float, default=55.0,
                         help="minutes of wall time for the runs (default 55)")
+    parser.add_argument("--ladders", nargs="+", choices=ALL_LADDERS, default=list(ALL_LADDERS),
+                        metavar="NAME", help="the ladders to run and tabulate (default all: "
+                        + ", ".join(ALL_LADDERS) + ")")
     parser.add_argument("--report-only", action="store_true",
                         help="make the table and figures from the finished runs only")
     args = parser.parse_args()
+    global LADDERS
+    LADDERS = {name: ALL_LADDERS[name] for name in args.ladders}
     OUT.mkdir(parents=True, exist_ok=True)
     if not args.report_only:
         run_ladders(60.0 * args.budget)

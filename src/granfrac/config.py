@@ -190,6 +190,7 @@ class Time(_Section):
 
 class Solver(_Section):
     tol: float = Field(1e-4, gt=0)
+    criterion: Literal["impulse", "velocity"] = "impulse"
     max_iter: int = Field(1000, ge=1)
     theta: float = Field(0.5, ge=0.5, le=1)
 

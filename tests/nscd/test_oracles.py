@@ -82,3 +82,23 @@ def test_gauss_seidel_reaches_the_oracle_residual(name):
     residual = natural_map_residual(W, q, r.reshape(-1), data["mu"])
     assert residual <= max(oracle, 1e-10), (residual, sweeps)
     assert sweeps < 20000
+
+
+@pytest.mark.parametrize("name", ["fc2d_hex_106.npz", "fc2d_hex_2072.npz"])
+def test_velocity_criterion_bounds_the_natural_map_residual(name):
+    """The velocity stop test (solver.criterion) on the oracles: its tolerance bounds the
+    natural-map residual from 1e-4 down (measured 0.56–0.94 tol), the residual falls with it,
+    and a tight one reaches the oracle's."""
+    data = _load(name)
+    p = _engine_problem(data)
+    W = _operator(data)
+    residuals = []
+    for tol in (1e-4, 1e-6, 1e-8, 1e-10):
+        _, r, sweeps = solve_contacts(p, tol=tol, max_iter=20000, criterion="velocity")
+        residual = natural_map_residual(W, data["q"], r.reshape(-1), data["mu"])
+        assert residual <= tol, (tol, residual, sweeps)
+        residuals.append(residual)
+    assert residuals == sorted(residuals, reverse=True)
+    _, r, _ = solve_contacts(p, tol=1e-13, max_iter=20000, criterion="velocity")
+    oracle = natural_map_residual(W, data["q"], data["r"], data["mu"])
+    assert natural_map_residual(W, data["q"], r.reshape(-1), data["mu"]) <= max(oracle, 1e-10)

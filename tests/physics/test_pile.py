@@ -1,4 +1,6 @@
-"""A small pile of pentagons in a box settles; the walls then carry exactly its weight."""
+"""A small pile of pentagons in a box settles; the walls then carry exactly its weight, with
+either stop test of the sweep (nscd.solver: at rest the velocity test's scale is gravity's
+velocity over a step)."""
 
 import numpy as np
 import pytest
@@ -10,7 +12,8 @@ from granfrac.state import box_walls
 G = 1.0e-2
 
 
-def test_pile_settles_and_wall_reactions_equal_the_weight():
+@pytest.mark.parametrize("criterion", ["impulse", "velocity"])
+def test_pile_settles_and_wall_reactions_equal_the_weight(criterion):
     rng = np.random.default_rng(3)
     n_cols, n_rows = 6, 5
     radius = rng.uniform(0.25, 0.75, n_cols * n_rows)
@@ -21,7 +24,7 @@ def test_pile_settles_and_wall_reactions_equal_the_weight():
     bodies = bodies_from_shapes(shapes, centres, 0.0)
     walls = box_walls(0.0, n_cols * 1.6, 0.0, n_rows * 1.6 + 1.0)
     engine = Engine(bodies, walls, StepParameters(dt=0.1, gravity=(0.0, -G), tol=1e-9,
-                                                  max_iter=20000))
+                                                  criterion=criterion, max_iter=20000))
     for _ in range(6000):
         stats = engine.step()
     weight = bodies.mass.sum() * G

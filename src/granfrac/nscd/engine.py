@@ -24,7 +24,7 @@ from granfrac.nscd.energy import contact_work
 from granfrac.nscd.integrate import (free_velocities, kinetic_energy, update_positions,
                                      update_rotations, world_vertices)
 from granfrac.nscd.interactions import bond_arrays, contact_arrays
-from granfrac.nscd.solver import PARALLEL_SWEEP_SIZE, solve_interactions
+from granfrac.nscd.solver import CRITERIA, PARALLEL_SWEEP_SIZE, solve_interactions
 from granfrac.state import (WALL_BOTTOM, WALL_LEFT, WALL_RIGHT, WALL_TOP, BondSet, Bodies,
                             Walls)
 
@@ -48,6 +48,7 @@ class StepParameters:
     dt: float = _DEFAULT.time.dt
     theta: float = _DEFAULT.solver.theta
     tol: float = _DEFAULT.solver.tol
+    criterion: str = _DEFAULT.solver.criterion
     max_iter: int = _DEFAULT.solver.max_iter
     alert: float = _DEFAULT.contact.alert
     margin: float = _DEFAULT.contact.margin
@@ -65,7 +66,7 @@ def step_parameters(config, **changes) -> StepParameters:
     """The engine parameters of a run config (time step, θ, solver, contact law), with the
     stage's changes (gravity, restitution, friction...)."""
     base = dict(dt=config.time.dt, theta=config.solver.theta, tol=config.solver.tol,
-                max_iter=config.solver.max_iter, alert=config.contact.alert,
+                criterion=config.solver.criterion, max_iter=config.solver.max_iter, alert=config.contact.alert,
                 margin=config.contact.margin, mu_pp=config.contact.mu_pp,
                 mu_pw=config.contact.mu_pw, refresh_distance=config.contact.refresh_distance)
     base.update(changes)
@@ -98,6 +99,7 @@ class Engine:
         self.vertices = np.ascontiguousarray(bodies.vertices, dtype=np.float64).reshape(-1, 2)
         self.world_vertices = np.empty_like(self.vertices)
         self.mass = np.array(bodies.mass, dtype=np.float64)
+        self.total_mass = float(self.mass.sum())
         self.inertia = np.array(bodies.inertia, dtype=np.float64)
         self.radius_eq = np.array(bodies.radius_eq, dtype=np.float64)
         self.q = np.zeros((n_rows, 3))
@@ -115,6 +117,7 @@ class Engine:
         self.wall_velocity = np.array(walls.velocity, dtype=np.float64)
         self.wall_active = np.array(walls.active, dtype=np.bool_)
         self.v_start = np.zeros_like(self.v)
+        self.v_sweep = np.zeros_like(self.v)
         self.v_mean = np.zeros_like(self.v)
         # Coordinates at the last full narrow phase (contact.persist).
         self.q_narrow = np.zeros_like(self.q)
@@ -244,9 +247,12 @@ class Engine:
                 bond_kernels.explicit_bond_impulses(bonds, h)
         # Solve: free velocities, then the Gauss–Seidel sweeps from the warm start.
         free_velocities(self.v, nb, p.gravity[0], p.gravity[1], h)
+        # The velocity criterion's floor ‖h g‖_M² (nscd.solver).
+        gravity_floor2 = self.total_mass * (p.gravity[0] ** 2 + p.gravity[1] ** 2) * h * h
         iterations, residual = solve_interactions(self.v, self.inv_m, contacts, nc, bonds,
                                                   p.tol, p.max_iter, p.implicit_bonds,
-                                                  self.group_sums)
+                                                  self.group_sums, CRITERIA[p.criterion],
+                                                  self.v_sweep, gravity_floor2)
         # Integrate: θ-method positions (walls move with their prescribed velocity).
         update_positions(self.q, self.v_start, self.v, h, theta, self.v_mean)
         update_rotations(self.q, self.rot)

@@ -47,10 +47,11 @@ logger = logging.getLogger(__name__)
 
 
 def warn_loose_tolerance(config: Config) -> None:
-    """The sweep's stop test is relative to the whole impulse, so a tolerance above the loading
+    """The impulse stop test is relative to the whole impulse, so a tolerance above the loading
     speed stops before the step's small increment is solved and the sample comes out too soft
-    (docs/accuracy.md: E_M 7% low at tol = 3 V, 25% at 10 V)."""
-    if config.solver.tol > config.loading.velocity:
+    (docs/accuracy.md: E_M 7% low at tol = 3 V, 25% at 10 V). The velocity test's tolerance is
+    a relative error of the motion itself, whatever the speed."""
+    if config.solver.criterion == "impulse" and config.solver.tol > config.loading.velocity:
         logger.warning(
             f"solver.tol = {config.solver.tol:g} exceeds loading.velocity = "
             f"{config.loading.velocity:g}: the stiffness will come out low "
