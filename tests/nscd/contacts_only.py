@@ -11,7 +11,8 @@ from granfrac.nscd.solver import CRITERIA, solve_interactions
 def solve_contacts(p: dict, tol: float, max_iter: int, criterion: str = "impulse"):
     """Sweep the contacts of ``p`` (v, inv_m, c_i, c_j, normal, c_ri, c_rj, c_w, mu, unmin, and
     centres: one row per body, the last one a wall) from zero impulses, in the engine's
-    two-block order, stopped by ``criterion`` (nscd.solver). Returns (v⁺, r, sweeps); ``p`` is left as it was."""
+    two-block order, stopped by ``criterion`` (nscd.solver). Returns (v⁺, r, sweeps); ``p`` is
+    left as it was."""
     nc = len(p["c_i"])
     n_rows = len(p["v"])
     block = split_bodies(p["centres"][:, 0], n_rows - 1, n_rows)

@@ -43,7 +43,7 @@ from granfrac.errors import SimulationError
 from granfrac.nscd.engine import Engine, step_parameters
 from granfrac.progress import Progress
 from granfrac.stages import interrupt
-from granfrac.stages.deposit import PACK_OVERLAP_RELAXATION
+from granfrac.stages.deposit import PACK_CRITERION, PACK_OVERLAP_RELAXATION
 from granfrac.stages.guards import check_step
 from granfrac.stages.sample import box_size
 from granfrac.state import WALL_BOTTOM, WALL_LEFT, WALL_RIGHT, WALL_TOP, Bodies, Walls
@@ -136,7 +136,7 @@ def compact(bodies: Bodies, walls: Walls, config: Config, final_width: float,
     width, height = box_size(walls)
     vx, vy, duration = wall_speeds(width, height, final_width, final_height, c.wall_velocity)
     params = step_parameters(config, mu_pp=c.mu, mu_pw=c.mu,
-                             overlap_relaxation=PACK_OVERLAP_RELAXATION,
+                             overlap_relaxation=PACK_OVERLAP_RELAXATION, criterion=PACK_CRITERION,
                              tol=max(config.solver.tol, COMPACTION_TOL),
                              max_iter=min(config.solver.max_iter, COMPACTION_MAX_ITER))
     engine = Engine(bodies, walls, params)

@@ -34,6 +34,9 @@ SETTLED_DISC_FRACTION = 0.8
 # Share of an existing overlap removed per step while packing (see nscd.contacts): the paper's
 # packings are overlap-free, while the θ-method keeps impact overlaps of h (1 - θ) |u_n|.
 PACK_OVERLAP_RELAXATION = 0.1
+# The pack's tolerances (DEPOSIT_TOL, compaction's) are of the impulse stop test, whatever the
+# config's solver.criterion (a load key): the same config packs the same grains either way.
+PACK_CRITERION = "impulse"
 # The deposit only has to give a random dense heap, not accurate contact forces: its contacts
 # are solved to this tolerance at most, in this many sweeps at most (a falling heap of 5000
 # discs otherwise takes the full solver.max_iter every step).
@@ -101,7 +104,7 @@ def deposit_discs(radius: np.ndarray, grain_area: float, config: Config,
     walls = box_walls(0.0, width, 0.0, height + 1.0)
     g = config.deposit.gravity
     params = step_parameters(config, gravity=(0.0, -g), overlap_relaxation=PACK_OVERLAP_RELAXATION,
-                             tol=max(config.solver.tol, DEPOSIT_TOL),
+                             criterion=PACK_CRITERION, tol=max(config.solver.tol, DEPOSIT_TOL),
                              max_iter=min(config.solver.max_iter, DEPOSIT_MAX_ITER))
     engine = Engine(discs, walls, params)
     target = config.compaction.target_solid_fraction
