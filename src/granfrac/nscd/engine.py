@@ -67,8 +67,9 @@ def step_parameters(config, **changes) -> StepParameters:
     stage's changes (gravity, restitution, friction...)."""
     base = dict(dt=config.time.dt, theta=config.solver.theta, tol=config.solver.tol,
                 criterion=config.solver.criterion, max_iter=config.solver.max_iter,
-                alert=config.contact.alert, margin=config.contact.margin, mu_pp=config.contact.mu_pp,
-                mu_pw=config.contact.mu_pw, refresh_distance=config.contact.refresh_distance)
+                alert=config.contact.alert, margin=config.contact.margin,
+                mu_pp=config.contact.mu_pp, mu_pw=config.contact.mu_pw,
+                refresh_distance=config.contact.refresh_distance)
     base.update(changes)
     return StepParameters(**base)
 

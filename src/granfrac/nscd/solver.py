@@ -47,9 +47,9 @@ def solve_interactions(v, inv_m, contacts, n_contacts, bonds, tol, max_iter, imp
     solution on exit; their order and start are the groups of ``blocks.group_interactions``.
     sums (N_GROUPS, 2) and v_sweep (n_rows, 3) are scratch; criterion is IMPULSE or VELOCITY,
     floor2 the squared velocity floor ‖h g‖_M² of the latter. With implicit_bonds false the
-    bonds' impulses (explicit forces) are applied once and not swept. The blocks are swept on two threads from
-    PARALLEL_SWEEP_SIZE interactions on, one after the other below: the same order, so the same
-    result.
+    bonds' impulses (explicit forces) are applied once and not swept. The blocks are swept on
+    two threads from PARALLEL_SWEEP_SIZE interactions on, one after the other below: the same
+    order, so the same result.
     """
     apply_contact_impulses(contacts, n_contacts, v, inv_m)
     apply_bond_impulses(bonds, v, inv_m)
