@@ -90,5 +90,5 @@ def quasi_static_warning(series: dict, velocity: float) -> str | None:
     return (f"the top and bottom wall stresses differ by up to {imbalance:.1%} of the peak "
             f"stress before the peak (more than {QUASI_STATIC_LIMIT:.0%}): the test is not "
             f"quasi-static at loading.velocity = {velocity:g}; use loading.velocity <= "
-            f"{speed:g} (an estimate, which takes the difference to scale with the speed) "
-            f"and solver.tol <= loading.velocity")
+            f"{speed:g} (an estimate, which takes the difference to scale with the speed), "
+            f"and with the impulse stop test solver.tol <= loading.velocity")
