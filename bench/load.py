@@ -33,7 +33,7 @@ DEMO = Path(__file__).resolve().parent / "out" / "demo"
 KERNELS = ("detect_contacts", "assemble_contacts", "solve_interactions", "world_vertices",
            "update_rotations", "update_positions", "contact_work", "advance_contacts",
            "largest_motion", "remember_impulses", "group_interactions")
-BOND_KERNELS = ("bond_frames", "assemble_bonds", "bond_lengths", "update_bonds")
+BOND_KERNELS = ("assemble_bonds", "end_bonds", "bond_energies")
 
 
 def demo_run() -> Path:

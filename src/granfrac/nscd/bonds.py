@@ -38,9 +38,13 @@ def _world_point(q, rot, body, px, py):
 
 
 @njit(cache=True, parallel=True)
-def bond_frames(n_bonds, b_i, b_j, b_pi, b_pj, q, rot, b_normal, b_ri, b_rj):
-    """Frame normal (B, 2) and lever arms (B, 2) of every interaction at coordinates q
-    (rot: (n_rows, 2) cosines and sines of the angles)."""
+def assemble_bonds(n_bonds, b_i, b_j, b_pi, b_pj, q, rot, b_kn, b_kt, b_cn, b_ct, b_delta,
+                   b_broken, v, inv_m, h, theta, b_normal, b_ri, b_rj, b_minv, b_bias, b_a,
+                   b_u0):
+    """The start of a step for every interaction: its frame normal and lever arms (B, 2) at
+    coordinates q (rot: (n_rows, 2) cosines and sines of the angles), and for an intact one the
+    constants of the implicit law: (I + A W)⁻¹ (B, 4 row-major), h K Δ (B, 2), A (B, 2) and
+    the start-of-step local velocity u⁻ (B, 2)."""
     for b in prange(n_bonds):
         i = b_i[b]
         j = b_j[b]
@@ -52,30 +56,12 @@ def bond_frames(n_bonds, b_i, b_j, b_pi, b_pj, q, rot, b_normal, b_ri, b_rj):
         if length > 0.0:
             b_normal[b, 0] = dx / length
             b_normal[b, 1] = dy / length
-        b_ri[b, 0], b_ri[b, 1] = xi - q[i, 0], yi - q[i, 1]
-        b_rj[b, 0], b_rj[b, 1] = xj - q[j, 0], yj - q[j, 1]
-
-
-@njit(cache=True, parallel=True)
-def bond_lengths(n_bonds, b_i, b_j, b_pi, b_pj, q, rot, b_length):
-    """Distance between the two cohesion points of every interaction at coordinates q."""
-    for b in prange(n_bonds):
-        xi, yi = _world_point(q, rot, b_i[b], b_pi[b, 0], b_pi[b, 1])
-        xj, yj = _world_point(q, rot, b_j[b], b_pj[b, 0], b_pj[b, 1])
-        b_length[b] = np.sqrt((xj - xi) ** 2 + (yj - yi) ** 2)
-
-
-@njit(cache=True, parallel=True)
-def assemble_bonds(n_bonds, b_i, b_j, b_normal, b_ri, b_rj, b_kn, b_kt, b_cn, b_ct, b_delta,
-                   b_broken, v, inv_m, h, theta, b_minv, b_bias, b_a, b_u0):
-    """Per-step constants of the implicit law: (I + A W)⁻¹ (B, 4 row-major), h K Δ (B, 2),
-    A (B, 2) and the start-of-step local velocity u⁻ (B, 2)."""
-    for b in prange(n_bonds):
+        rix, riy = xi - q[i, 0], yi - q[i, 1]
+        rjx, rjy = xj - q[j, 0], yj - q[j, 1]
+        b_ri[b, 0], b_ri[b, 1] = rix, riy
+        b_rj[b, 0], b_rj[b, 1] = rjx, rjy
         if b_broken[b]:
             continue
-        i = b_i[b]
-        j = b_j[b]
-        rix, riy, rjx, rjy = b_ri[b, 0], b_ri[b, 1], b_rj[b, 0], b_rj[b, 1]
         nx, ny = b_normal[b, 0], b_normal[b, 1]
         w_nn, w_nt, w_tt = delassus_block(inv_m, i, j, rix, riy, rjx, rjy, nx, ny)
         a_n = h * (h * theta * b_kn[b] + b_cn[b])
@@ -151,42 +137,60 @@ def explicit_bond_impulses(bonds, h):
         b_r[b, 1] = -h * (bonds.kt[b] * bonds.delta[b, 1] + bonds.ct[b] * bonds.u0[b, 1])
 
 
-@njit(cache=True)
-def update_bonds(bonds, v, h, theta, implicit, out):
-    """End of step: new Δ, the breakage test and the step's bond energies.
-
-    bonds.length must hold the end-of-step lengths (bond_lengths at the new coordinates);
-    u⁺ is taken in the start-of-step frame, as in the sweep. Returns the number of interactions
-    broken now, and fills out (3,) with the elastic energy ½ kn Δn² + ½ kt Δt² of the intact
-    interactions, the elastic energy of those that broke now, and the work of the dampers over
-    the step: their impulse -h C u (u⁺ implicit, u⁻ explicit) against ū = θ u⁺ + (1 - θ) u⁻,
-    positive, the energy they take out (nscd.energy).
+@njit(cache=True, parallel=True)
+def end_bonds(n_bonds, b_i, b_j, b_pi, b_pj, b_ri, b_rj, b_normal, b_l0, b_kn, b_kt, b_cn,
+              b_ct, b_dn_max, b_dt_max, b_u0, b_delta, b_broken, q, rot, v, h, theta, implicit,
+              b_energy, b_broke_now):
+    """End of step for every intact interaction: new Δ (Δ_n from the cohesion points at the
+    new coordinates q, rot; Δ_t advanced by h ū_t, u⁺ taken in the start-of-step frame as in
+    the sweep) and the breakage test (b_broke_now); and its energies in b_energy (B, 3): the
+    elastic energy ½ kn Δn² + ½ kt Δt² if it holds, that energy if it broke now, and the work
+    of its damper over the step, -h C u (u⁺ implicit, u⁻ explicit) against
+    ū = θ u⁺ + (1 - θ) u⁻ (the energy it takes out, nscd.energy). Zeros for one broken before.
     """
-    b_delta, b_broken = bonds.delta, bonds.broken
+    for b in prange(n_bonds):
+        b_broke_now[b] = False
+        if b_broken[b]:
+            b_energy[b, 0] = b_energy[b, 1] = b_energy[b, 2] = 0.0
+            continue
+        i = b_i[b]
+        j = b_j[b]
+        un1, ut1 = relative_velocity(v, i, j, b_ri[b, 0], b_ri[b, 1], b_rj[b, 0], b_rj[b, 1],
+                                     b_normal[b, 0], b_normal[b, 1])
+        un0, ut0 = b_u0[b, 0], b_u0[b, 1]
+        un = un1 if implicit else un0
+        ut = ut1 if implicit else ut0
+        b_energy[b, 2] = h * (b_cn[b] * un * (theta * un1 + (1.0 - theta) * un0)
+                              + b_ct[b] * ut * (theta * ut1 + (1.0 - theta) * ut0))
+        xi, yi = _world_point(q, rot, i, b_pi[b, 0], b_pi[b, 1])
+        xj, yj = _world_point(q, rot, j, b_pj[b, 0], b_pj[b, 1])
+        b_delta[b, 1] += h * (theta * ut1 + (1.0 - theta) * ut0)
+        b_delta[b, 0] = np.sqrt((xj - xi) ** 2 + (yj - yi) ** 2) - b_l0[b]
+        energy = 0.5 * (b_kn[b] * b_delta[b, 0] ** 2 + b_kt[b] * b_delta[b, 1] ** 2)
+        if b_delta[b, 0] > b_dn_max[b] or abs(b_delta[b, 1]) > b_dt_max[b]:
+            b_broken[b] = True
+            b_broke_now[b] = True
+            b_energy[b, 0] = 0.0
+            b_energy[b, 1] = energy
+        else:
+            b_energy[b, 0] = energy
+            b_energy[b, 1] = 0.0
+
+
+@njit(cache=True)
+def bond_energies(b_energy, b_broke_now, out):
+    """Sum the step's energies of end_bonds in interaction order, so that one thread or two
+    give the same bits, into out (3,): the elastic energy of the intact interactions, the
+    energy released by those broken now and the dampers' work; return how many broke now."""
     n_new = 0
     elastic = 0.0
     released = 0.0
     damped = 0.0
-    for b in range(bonds.i.shape[0]):
-        if b_broken[b]:
-            continue
-        un1, ut1 = relative_velocity(v, bonds.i[b], bonds.j[b], bonds.ri[b, 0], bonds.ri[b, 1],
-                                     bonds.rj[b, 0], bonds.rj[b, 1], bonds.normal[b, 0],
-                                     bonds.normal[b, 1])
-        un0, ut0 = bonds.u0[b, 0], bonds.u0[b, 1]
-        un = un1 if implicit else un0
-        ut = ut1 if implicit else ut0
-        damped += h * (bonds.cn[b] * un * (theta * un1 + (1.0 - theta) * un0)
-                       + bonds.ct[b] * ut * (theta * ut1 + (1.0 - theta) * ut0))
-        b_delta[b, 1] += h * (theta * ut1 + (1.0 - theta) * ut0)
-        b_delta[b, 0] = bonds.length[b] - bonds.l0[b]
-        energy = 0.5 * (bonds.kn[b] * b_delta[b, 0] ** 2 + bonds.kt[b] * b_delta[b, 1] ** 2)
-        if b_delta[b, 0] > bonds.dn_max[b] or abs(b_delta[b, 1]) > bonds.dt_max[b]:
-            b_broken[b] = True
-            n_new += 1
-            released += energy
-        else:
-            elastic += energy
+    for b in range(b_energy.shape[0]):
+        damped += b_energy[b, 2]
+        released += b_energy[b, 1]
+        elastic += b_energy[b, 0]
+        n_new += b_broke_now[b]
     out[0] = elastic
     out[1] = released
     out[2] = damped

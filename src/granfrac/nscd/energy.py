@@ -7,7 +7,7 @@ the grains the work P · v_w. For θ = ½, ½ v⁺·M v⁺ - ½ v⁻·M v⁻ = P
     W_walls = ΔE_kin + ΔE_elastic + D_friction + D_shocks + D_damping + E_broken + numerical,
 
 with D_friction = -Σ r_t ū_t and D_shocks = -Σ r_n ū_n over the contacts, D_damping the work of
-the dampers' part of the bond impulses (summed by ``nscd.bonds.update_bonds``, which
+the dampers' part of the bond impulses (summed by ``nscd.bonds.end_bonds``, which
 has ū at hand), E_broken the elastic energy of the interactions when they broke, and the
 remainder the θ-method's own dissipation in the springs (zero to first order); the load stage
 records every term and their closure.

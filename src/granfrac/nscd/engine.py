@@ -239,11 +239,10 @@ class Engine:
         n_bonds = self.bonds.n
         if n_bonds:
             b = bonds
-            bond_kernels.bond_frames(n_bonds, b.i, b.j, b.point_i, b.point_j, self.q, self.rot,
-                                     b.normal, b.ri, b.rj)
-            bond_kernels.assemble_bonds(n_bonds, b.i, b.j, b.normal, b.ri, b.rj, b.kn, b.kt,
-                                        b.cn, b.ct, b.delta, b.broken, self.v_start,
-                                        self.inv_m, h, theta, b.minv, b.bias, b.a, b.u0)
+            bond_kernels.assemble_bonds(n_bonds, b.i, b.j, b.point_i, b.point_j, self.q,
+                                        self.rot, b.kn, b.kt, b.cn, b.ct, b.delta, b.broken,
+                                        self.v_start, self.inv_m, h, theta, b.normal, b.ri,
+                                        b.rj, b.minv, b.bias, b.a, b.u0)
             if not p.implicit_bonds:
                 bond_kernels.explicit_bond_impulses(bonds, h)
         # Solve: free velocities, then the Gauss–Seidel sweeps from the warm start.
@@ -260,10 +259,11 @@ class Engine:
         # Bonds: new displacements at the end of the step, then the breakage test.
         n_broken_now = 0
         if n_bonds:
-            bond_kernels.bond_lengths(n_bonds, b.i, b.j, b.point_i, b.point_j, self.q, self.rot,
-                                      b.length)
-            n_broken_now = bond_kernels.update_bonds(bonds, self.v, h, theta, p.implicit_bonds,
-                                                     self._bond_energy)
+            bond_kernels.end_bonds(n_bonds, b.i, b.j, b.point_i, b.point_j, b.ri, b.rj,
+                                   b.normal, b.l0, b.kn, b.kt, b.cn, b.ct, b.dn_max, b.dt_max,
+                                   b.u0, b.delta, b.broken, self.q, self.rot, self.v, h, theta,
+                                   p.implicit_bonds, b.energy, b.broke_now)
+            n_broken_now = bond_kernels.bond_energies(b.energy, b.broke_now, self._bond_energy)
             self.n_broken += n_broken_now
             self.energy["elastic_energy"] = self._bond_energy[0]
             self.energy["released_breakage"] += self._bond_energy[1]

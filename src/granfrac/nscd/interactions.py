@@ -57,7 +57,8 @@ class BondArrays(NamedTuple):
     normal: np.ndarray  # (B, 2) frame at the start of the step
     ri: np.ndarray  # (B, 2) lever arms at the start of the step
     rj: np.ndarray
-    length: np.ndarray  # (B,) length at the end of the step
+    energy: np.ndarray  # (B, 3) the step's elastic, released and damped energy (nscd.bonds)
+    broke_now: np.ndarray  # (B,) bool, broken in this step
     minv: np.ndarray  # (B, 4) (I + A W)⁻¹, row-major
     bias: np.ndarray  # (B, 2) h K Δ
     a: np.ndarray  # (B, 2) A = h (h θ K + C)
@@ -93,6 +94,7 @@ def bond_arrays(bonds: BondSet) -> BondArrays:
         kn=const(bonds.kn), kt=const(bonds.kt), cn=const(bonds.cn), ct=const(bonds.ct),
         dn_max=const(bonds.dn_max), dt_max=const(bonds.dt_max), delta=bonds.delta,
         broken=bonds.broken, normal=np.zeros((n, 2)), ri=np.zeros((n, 2)),
-        rj=np.zeros((n, 2)), length=np.zeros(n), minv=np.zeros((n, 4)), bias=np.zeros((n, 2)),
+        rj=np.zeros((n, 2)), energy=np.zeros((n, 3)),
+        broke_now=np.zeros(n, dtype=np.bool_), minv=np.zeros((n, 4)), bias=np.zeros((n, 2)),
         a=np.zeros((n, 2)), u0=np.zeros((n, 2)), r=np.zeros((n, 2)),
         order=np.zeros(n, dtype=np.int64), start=np.zeros(N_GROUPS + 1, dtype=np.int64))
