@@ -83,15 +83,13 @@ def _mix(engine: Engine, config: Config, rng: np.random.Generator,
          heartbeat: Callable[[], None] = lambda: None) -> float:
     """One mixing cycle: random velocities, elastic frictionless shocks, then all at rest.
 
-    Starts from a relaxed packing at rest (spins too) and holds the kinetic energy at the
-    energy given (module docstring); returns the largest share of it that one step lost
-    before it was restored (0 if no step lost any).
+    Starts from a packing that ``_stop_and_relax`` left at rest (spins too) and holds the
+    kinetic energy at the energy given (module docstring); returns the largest share of it
+    that one step lost before it was restored (0 if no step lost any).
     """
     c = config.compaction
     nb = engine.n_bodies
     params = engine.params
-    _move_walls(engine, 0.0, 0.0)
-    relax_overlaps(engine, config, heartbeat)
     saved = (params.restitution, params.mu_pp, params.mu_pw, params.tol, params.max_iter)
     engine.v[:nb, 2] = 0.0
     engine.v[:nb, :2] = rng.normal(0.0, c.mix_velocity, (nb, 2))
@@ -110,6 +108,12 @@ def _mix(engine: Engine, config: Config, rng: np.random.Generator,
     params.restitution, params.mu_pp, params.mu_pw, params.tol, params.max_iter = saved
     engine.v[:nb] = 0.0
     return lost
+
+
+def _stop_and_relax(engine: Engine, config: Config, heartbeat: Callable[[], None]) -> float:
+    """Stop the walls and relax the overlaps away (``relax_overlaps``); return what is left."""
+    _move_walls(engine, 0.0, 0.0)
+    return relax_overlaps(engine, config, heartbeat)
 
 
 def final_box(grain_area: float, config: Config) -> tuple[float, float]:
@@ -186,6 +190,7 @@ def _compact(engine: Engine, config: Config, grain_area: float, target: float, v
                 f"reached φ = {phi:.4f}", step=engine.step_count, cause="max_steps")
         if c.mix_every and (since_mix == c.mix_every
                             or (c.mix_dphi and phi - phi_mixed >= c.mix_dphi)):
+            _stop_and_relax(engine, config, heartbeat)
             energy_change = max(energy_change, _mix(engine, config, rng, heartbeat))
             cycles, since_mix, phi_mixed = cycles + 1, 0, phi
         # The last move is shortened so that the walls stop on the final box.
@@ -196,8 +201,8 @@ def _compact(engine: Engine, config: Config, grain_area: float, target: float, v
         largest_overlap = max(largest_overlap, -stats.min_gap)
         since_mix += 1
         if c.mix_every and -stats.min_gap > MIX_TRIGGER_OVERLAP:
-            _move_walls(engine, 0.0, 0.0)
-            if relax_overlaps(engine, config, heartbeat) > MIX_TRIGGER_OVERLAP:
+            # The relaxation before the cycle tells whether the walls can still be followed.
+            if _stop_and_relax(engine, config, heartbeat) > MIX_TRIGGER_OVERLAP:
                 raise SimulationError(
                     f"the walls press a jammed packing: overlaps of {-stats.min_gap:.3g} d "
                     f"do not relax with the walls stopped", step=engine.step_count,
@@ -206,16 +211,16 @@ def _compact(engine: Engine, config: Config, grain_area: float, target: float, v
             cycles, triggered, since_mix, phi_mixed = cycles + 1, triggered + 1, 0, phi
         width, height = engine.box_size()
         phi = state["phi"] = grain_area / (width * height)
-        if move % 200 == 0:
-            # The walls move at constant speeds: the share of moves done gives a fair ETA.
-            progress("compaction", move, n_moves, phi=phi, target=target,
-                     steps=engine.step_count, iters=stats.iterations,
-                     overlap=max(-stats.min_gap, 0.0))
+        # The walls move at constant speeds: the share of moves done gives a fair ETA. Every
+        # move reports (the reporter throttles the lines).
+        progress("compaction", move, n_moves, phi=phi, target=target, steps=engine.step_count,
+                 iters=stats.iterations, overlap=max(-stats.min_gap, 0.0))
     _move_walls(engine, 0.0, 0.0)
     if c.mix_every:
         # A last mixing cycle at the target releases the force chains that the walls built:
         # the grains keep their places but no longer press on one another (only the locations
         # are kept, as in the paper).
+        _stop_and_relax(engine, config, heartbeat)
         energy_change = max(energy_change, _mix(engine, config, rng, heartbeat))
         cycles += 1
     remaining_overlap = relax_overlaps(engine, config, heartbeat)

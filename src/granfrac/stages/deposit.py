@@ -116,8 +116,10 @@ def deposit_discs(radius: np.ndarray, grain_area: float, config: Config,
         phi = grain_area / (width * top)
         if phi >= target or (step > 10 and energy < rest):
             break
+        # Every step (the reporter throttles the lines): 200 steps of a falling heap of 5000
+        # discs can take longer than the line's interval.
+        progress("deposit", step, max_steps, phi=phi, energy=energy)
         if step % SETTLE_WINDOW == 0:
-            progress("deposit", step, max_steps, phi=phi, energy=energy)
             if phi - settled_phi < SETTLE_GAIN * phi:
                 break
             settled_phi = phi
