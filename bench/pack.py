@@ -1,10 +1,10 @@
 """Where the pack stage's time goes: steps, NLGS sweeps and wall time per phase.
 
 Runs the pack stage of a config (the paper's by default) with its phases wrapped: the deposit,
-the substitution of the discs, each compaction round's wall moves, the relaxations (before a
-mixing cycle, after a jam, at the end), the mixing steps and the smoothing. Prints a table of
-steps, sweeps and seconds per phase, the longest silence of the progress callback, and the
-packing's φ.
+the substitution of the discs, each compaction round's wall moves, the overlap relaxations
+(before each mixing cycle; at the end, and in older versions for a jammed layer's check), the
+mixing steps and the smoothing. Prints a table of steps, sweeps and seconds per phase, the
+longest silence of the progress callback, and the packing's φ and counts.
 
     NUMBA_NUM_THREADS=1 .venv/bin/python bench/pack.py [configs/paper.yaml] [--out runs/bench]
 """
@@ -78,9 +78,12 @@ def instrument() -> Phases:
     phases.wrap(pack, "compact", lambda *a: f"round {next(rounds)}: wall moves")
     phases.wrap(pack, "smooth_at_walls", lambda *a: "smoothing")
     phases.wrap(compaction, "_mix", lambda *a: "mixing steps")
+    before_mixing = "relax: before mixing"
+    if hasattr(compaction, "_stop_and_relax"):  # not in older versions (inside _mix there)
+        phases.wrap(compaction, "_stop_and_relax", lambda *a: before_mixing)
     phases.wrap(compaction, "relax_overlaps",
-                lambda *a: "relax: mix start" if phases.stack[-1] == "mixing steps"
-                else "relax: jam check / final")
+                lambda *a: before_mixing if phases.stack[-1] in ("mixing steps", before_mixing)
+                else "relax: end, jam check")
     engine_module.Engine.step = phases.step(engine_module.Engine.step)
     return phases
 

@@ -1,5 +1,7 @@
 """The pack stage on a tiny sample: targets, shapes, overlaps, units, isotropy, determinism."""
 
+from collections import Counter
+
 import h5py
 import numpy as np
 import pytest
@@ -69,6 +71,19 @@ def test_compaction_progress_counts_wall_moves(tmp_path):
     stats = read_pack(tmp_path / "small" / "pack.h5").attrs
     assert stats["mixing_cycles"] > 0
     assert mixing >= stats["mixing_cycles"] * config.compaction.mix_steps
+
+
+def test_every_step_of_the_deposit_and_the_compaction_reports_progress(tmp_path):
+    """The progress line moves within a step or two of wall time in every phase: the deposit
+    reports after each step (but the one that ends it), the compaction after each wall move,
+    mixing step and relaxation step (the reporter throttles the lines)."""
+    config = load_config(write_config(tmp_path / "small.yaml", {"particles": {"n": 40}}))
+    reports = Counter()
+    pack.run(config, tmp_path / "small",
+             lambda phase, done, total, **fields: reports.update([phase]))
+    attrs = read_pack(tmp_path / "small" / "pack.h5").attrs
+    assert reports["deposit"] >= attrs["deposit_steps"] - 1
+    assert reports["compaction"] >= attrs["compaction_steps"]
 
 
 def test_compaction_statistics_add_up_over_the_box_adjustments(packed_run):

@@ -53,6 +53,11 @@ from granfrac.state import WALL_BOTTOM, WALL_LEFT, WALL_RIGHT, WALL_TOP, Bodies,
 # sweeps a step for forces nobody reads); mixing and the final relaxation follow anyway.
 COMPACTION_TOL = 1e-3
 COMPACTION_MAX_ITER = 200
+# The mixing's shocks are solved to solver.tol, but no tighter than this (its default), in
+# solver.max_iter sweeps: a loose solve (COMPACTION_TOL) lets fast grains pass into overlap,
+# while a tighter one (the paper's 2e-5, set for the loading speed: docs/accuracy.md) took 2.5
+# times the sweeps for overlaps as shallow and as few touching pairs after the relaxation.
+MIXING_TOL = 1e-4
 # Steps of a relaxation at most: each removes a share PACK_OVERLAP_RELAXATION of the overlaps;
 # it stops early once no overlap is deeper than RELAXED_OVERLAP.
 RELAX_STEPS = 200
@@ -94,9 +99,9 @@ def _mix(engine: Engine, config: Config, rng: np.random.Generator,
     engine.v[:nb, 2] = 0.0
     engine.v[:nb, :2] = rng.normal(0.0, c.mix_velocity, (nb, 2))
     given = engine.kinetic_energy()
-    # Shocks are solved to the full tolerance: a loose solve lets fast grains pass into overlap.
     params.restitution, params.mu_pp, params.mu_pw = 1.0, 0.0, 0.0
-    params.tol, params.max_iter = config.solver.tol, config.solver.max_iter
+    params.tol = max(config.solver.tol, MIXING_TOL)
+    params.max_iter = config.solver.max_iter
     lost = 0.0
     for _ in range(c.mix_steps):
         stats = engine.step()
