@@ -58,9 +58,12 @@ COMPACTION_MAX_ITER = 200
 # while a tighter one (the paper's 2e-5, set for the loading speed: docs/accuracy.md) took 2.5
 # times the sweeps for overlaps as shallow and as few touching pairs after the relaxation.
 MIXING_TOL = 1e-4
-# Steps of a relaxation at most: each removes a share PACK_OVERLAP_RELAXATION of the overlaps;
-# it stops early once no overlap is deeper than RELAXED_OVERLAP.
+# Steps of a relaxation at most: each removes a share RELAX_RATE of the overlaps (the overlap
+# relaxation β of nscd.contacts; the walls' moves keep PACK_OVERLAP_RELAXATION); it stops early
+# once no overlap is deeper than RELAXED_OVERLAP. At 0.3 rather than 0.1 it takes 25 steps
+# instead of 75 after a mixing cycle of the paper's sample, and leaves as many touching pairs.
 RELAX_STEPS = 200
+RELAX_RATE = 0.3
 RELAXED_OVERLAP = 1e-6
 # An overlap this deep while the walls move means they are pushing a jammed layer: mix now.
 MIX_TRIGGER_OVERLAP = 1e-2
@@ -241,6 +244,8 @@ def relax_overlaps(engine: Engine, config: Config,
     interpenetration is left; return the deepest overlap at the end (0 if none). ``heartbeat``
     is called after every step (progress)."""
     nb = engine.n_bodies
+    params = engine.params
+    rate, params.overlap_relaxation = params.overlap_relaxation, RELAX_RATE
     overlap = 0.0
     for _ in range(RELAX_STEPS):
         stats = engine.step()
@@ -250,4 +255,5 @@ def relax_overlaps(engine: Engine, config: Config,
         heartbeat()
         if overlap <= RELAXED_OVERLAP:
             break
+    params.overlap_relaxation = rate
     return overlap
