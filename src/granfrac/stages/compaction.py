@@ -56,7 +56,7 @@ COMPACTION_MAX_ITER = 200
 # The mixing's shocks are solved to solver.tol, but no tighter than this (its default), in
 # solver.max_iter sweeps: a loose solve (COMPACTION_TOL) lets fast grains pass into overlap,
 # while a tighter one (the paper's 2e-5, set for the loading speed: docs/accuracy.md) took 2.5
-# times the sweeps for overlaps as shallow and as few touching pairs after the relaxation.
+# times the sweeps and left no fewer touching pairs after the relaxation (docs/performance.md).
 MIXING_TOL = 1e-4
 # Steps of a relaxation at most: each removes a share RELAX_RATE of the overlaps (the overlap
 # relaxation β of nscd.contacts; the walls' moves keep PACK_OVERLAP_RELAXATION); it stops early
