@@ -241,8 +241,8 @@ def _compact(engine: Engine, config: Config, grain_area: float, target: float, v
 def relax_overlaps(engine: Engine, config: Config,
                    heartbeat: Callable[[], None] = lambda: None) -> float:
     """Walls still, grains quenched after every step while the overlap relaxation removes what
-    interpenetration is left; return the deepest overlap at the end (0 if none). ``heartbeat``
-    is called after every step (progress)."""
+    interpenetration is left (a share RELAX_RATE a step); return the deepest overlap at the end
+    (0 if none). ``heartbeat`` is called after every step (progress)."""
     nb = engine.n_bodies
     params = engine.params
     rate, params.overlap_relaxation = params.overlap_relaxation, RELAX_RATE
