@@ -53,9 +53,17 @@ from granfrac.state import WALL_BOTTOM, WALL_LEFT, WALL_RIGHT, WALL_TOP, Bodies,
 # sweeps a step for forces nobody reads); mixing and the final relaxation follow anyway.
 COMPACTION_TOL = 1e-3
 COMPACTION_MAX_ITER = 200
-# Steps of a relaxation at most: each removes a share PACK_OVERLAP_RELAXATION of the overlaps;
-# it stops early once no overlap is deeper than RELAXED_OVERLAP.
+# The mixing's shocks are solved to solver.tol, but no tighter than this (its default), in
+# solver.max_iter sweeps: a loose solve (COMPACTION_TOL) lets fast grains pass into overlap,
+# while a tighter one (the paper's 2e-5, set for the loading speed: docs/accuracy.md) took 2.5
+# times the sweeps and left no fewer touching pairs after the relaxation (docs/performance.md).
+MIXING_TOL = 1e-4
+# Steps of a relaxation at most: each removes a share RELAX_RATE of the overlaps (the overlap
+# relaxation β of nscd.contacts; the walls' moves keep PACK_OVERLAP_RELAXATION); it stops early
+# once no overlap is deeper than RELAXED_OVERLAP. At 0.3 rather than 0.1 it takes 25 steps
+# instead of 75 after a mixing cycle of the paper's sample, and leaves as many touching pairs.
 RELAX_STEPS = 200
+RELAX_RATE = 0.3
 RELAXED_OVERLAP = 1e-6
 # An overlap this deep while the walls move means they are pushing a jammed layer: mix now.
 MIX_TRIGGER_OVERLAP = 1e-2
@@ -83,22 +91,20 @@ def _mix(engine: Engine, config: Config, rng: np.random.Generator,
          heartbeat: Callable[[], None] = lambda: None) -> float:
     """One mixing cycle: random velocities, elastic frictionless shocks, then all at rest.
 
-    Starts from a relaxed packing at rest (spins too) and holds the kinetic energy at the
-    energy given (module docstring); returns the largest share of it that one step lost
-    before it was restored (0 if no step lost any).
+    Starts from a packing that ``_stop_and_relax`` left at rest (spins too) and holds the
+    kinetic energy at the energy given (module docstring); returns the largest share of it
+    that one step lost before it was restored (0 if no step lost any).
     """
     c = config.compaction
     nb = engine.n_bodies
     params = engine.params
-    _move_walls(engine, 0.0, 0.0)
-    relax_overlaps(engine, config, heartbeat)
     saved = (params.restitution, params.mu_pp, params.mu_pw, params.tol, params.max_iter)
     engine.v[:nb, 2] = 0.0
     engine.v[:nb, :2] = rng.normal(0.0, c.mix_velocity, (nb, 2))
     given = engine.kinetic_energy()
-    # Shocks are solved to the full tolerance: a loose solve lets fast grains pass into overlap.
     params.restitution, params.mu_pp, params.mu_pw = 1.0, 0.0, 0.0
-    params.tol, params.max_iter = config.solver.tol, config.solver.max_iter
+    params.tol = max(config.solver.tol, MIXING_TOL)
+    params.max_iter = config.solver.max_iter
     lost = 0.0
     for _ in range(c.mix_steps):
         stats = engine.step()
@@ -110,6 +116,12 @@ def _mix(engine: Engine, config: Config, rng: np.random.Generator,
     params.restitution, params.mu_pp, params.mu_pw, params.tol, params.max_iter = saved
     engine.v[:nb] = 0.0
     return lost
+
+
+def _stop_and_relax(engine: Engine, config: Config, heartbeat: Callable[[], None]) -> float:
+    """Stop the walls and relax the overlaps away (``relax_overlaps``); return what is left."""
+    _move_walls(engine, 0.0, 0.0)
+    return relax_overlaps(engine, config, heartbeat)
 
 
 def final_box(grain_area: float, config: Config) -> tuple[float, float]:
@@ -186,6 +198,7 @@ def _compact(engine: Engine, config: Config, grain_area: float, target: float, v
                 f"reached φ = {phi:.4f}", step=engine.step_count, cause="max_steps")
         if c.mix_every and (since_mix == c.mix_every
                             or (c.mix_dphi and phi - phi_mixed >= c.mix_dphi)):
+            _stop_and_relax(engine, config, heartbeat)
             energy_change = max(energy_change, _mix(engine, config, rng, heartbeat))
             cycles, since_mix, phi_mixed = cycles + 1, 0, phi
         # The last move is shortened so that the walls stop on the final box.
@@ -196,8 +209,8 @@ def _compact(engine: Engine, config: Config, grain_area: float, target: float, v
         largest_overlap = max(largest_overlap, -stats.min_gap)
         since_mix += 1
         if c.mix_every and -stats.min_gap > MIX_TRIGGER_OVERLAP:
-            _move_walls(engine, 0.0, 0.0)
-            if relax_overlaps(engine, config, heartbeat) > MIX_TRIGGER_OVERLAP:
+            # The relaxation before the cycle tells whether the walls can still be followed.
+            if _stop_and_relax(engine, config, heartbeat) > MIX_TRIGGER_OVERLAP:
                 raise SimulationError(
                     f"the walls press a jammed packing: overlaps of {-stats.min_gap:.3g} d "
                     f"do not relax with the walls stopped", step=engine.step_count,
@@ -206,16 +219,16 @@ def _compact(engine: Engine, config: Config, grain_area: float, target: float, v
             cycles, triggered, since_mix, phi_mixed = cycles + 1, triggered + 1, 0, phi
         width, height = engine.box_size()
         phi = state["phi"] = grain_area / (width * height)
-        if move % 200 == 0:
-            # The walls move at constant speeds: the share of moves done gives a fair ETA.
-            progress("compaction", move, n_moves, phi=phi, target=target,
-                     steps=engine.step_count, iters=stats.iterations,
-                     overlap=max(-stats.min_gap, 0.0))
+        # The walls move at constant speeds: the share of moves done gives a fair ETA. Every
+        # move reports (the reporter throttles the lines).
+        progress("compaction", move, n_moves, phi=phi, target=target, steps=engine.step_count,
+                 iters=stats.iterations, overlap=max(-stats.min_gap, 0.0))
     _move_walls(engine, 0.0, 0.0)
     if c.mix_every:
         # A last mixing cycle at the target releases the force chains that the walls built:
         # the grains keep their places but no longer press on one another (only the locations
         # are kept, as in the paper).
+        _stop_and_relax(engine, config, heartbeat)
         energy_change = max(energy_change, _mix(engine, config, rng, heartbeat))
         cycles += 1
     remaining_overlap = relax_overlaps(engine, config, heartbeat)
@@ -228,9 +241,11 @@ def _compact(engine: Engine, config: Config, grain_area: float, target: float, v
 def relax_overlaps(engine: Engine, config: Config,
                    heartbeat: Callable[[], None] = lambda: None) -> float:
     """Walls still, grains quenched after every step while the overlap relaxation removes what
-    interpenetration is left; return the deepest overlap at the end (0 if none). ``heartbeat``
-    is called after every step (progress)."""
+    interpenetration is left (a share RELAX_RATE a step); return the deepest overlap at the end
+    (0 if none). ``heartbeat`` is called after every step (progress)."""
     nb = engine.n_bodies
+    params = engine.params
+    rate, params.overlap_relaxation = params.overlap_relaxation, RELAX_RATE
     overlap = 0.0
     for _ in range(RELAX_STEPS):
         stats = engine.step()
@@ -240,4 +255,5 @@ def relax_overlaps(engine: Engine, config: Config,
         heartbeat()
         if overlap <= RELAXED_OVERLAP:
             break
+    params.overlap_relaxation = rate
     return overlap
