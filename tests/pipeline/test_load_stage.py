@@ -12,6 +12,7 @@ from granfrac.fracture import bursts_from_table, fragments
 from granfrac.io.bonds import read_bonds
 from granfrac.io.load import read_load
 from granfrac.io.pack import read_pack
+from granfrac.stages.load import dropped
 from granfrac.progress import null_progress
 from granfrac.stages import load as load_stage
 
@@ -252,3 +253,13 @@ def test_demo_sample_fractures_quasi_statically_along_a_band(tmp_path):
     broken = band_share(mid, last.broken.astype(float), width)
     everything = band_share(mid, np.ones(len(mid)), width)
     assert broken > 1.5 * everything
+
+
+def test_the_stress_drop_stop_needs_broken_bonds_and_a_positive_peak():
+    """A biaxial deviator below zero while σ3 ramps in is no drop (it stopped the demo's test
+    at σ3 = 0.3 UCS after 1600 steps, when the ramp broke its first bonds)."""
+    assert dropped(3, 0.4e-3, 1.0e-3, 0.5)
+    assert not dropped(3, 0.6e-3, 1.0e-3, 0.5)
+    assert not dropped(0, 0.4e-3, 1.0e-3, 0.5)
+    assert not dropped(3, -3.0e-4, 0.0, 0.5)
+    assert not dropped(3, -3.0e-4, -1.0e-5, 0.5)

@@ -46,6 +46,13 @@ from granfrac.state import WALL_TOP
 logger = logging.getLogger(__name__)
 
 
+def dropped(n_broken: int, stress: float, peak: float, stop_drop: float) -> bool:
+    """The stop test: once interactions have broken, the stress has fallen below stop_drop × a
+    positive peak. (A biaxial test's deviator is negative while σ3 ramps in: with no positive
+    peak yet there is nothing to fall from, even if the confinement breaks a few bonds.)"""
+    return n_broken > 0 and peak > 0.0 and stress < stop_drop * peak
+
+
 def warn_loose_tolerance(config: Config) -> None:
     """The impulse stop test is relative to the whole impulse, so a tolerance above the loading
     speed stops before the step's small increment is solved and the sample comes out too soft
@@ -438,7 +445,7 @@ def _load(parent: Path, progress: Progress, resume: bool, out: Path | None,
                 progress("load", strain, loading.max_strain, until="max_strain", steps=step,
                          **_peak_fields(test, strain, stress, loading.stop_drop),
                          broken=engine.n_broken, iters=stats.iterations)
-                if engine.n_broken and stress < loading.stop_drop * test.peak_stress:
+                if dropped(engine.n_broken, stress, test.peak_stress, loading.stop_drop):
                     stop_reason = "stress_drop"
                     break
             if step % loading.snapshot_every == 0:
