@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 
 from granfrac.nscd.blocks import N_GROUPS, SHARED, group_interactions, split_bodies
-from contacts_only import solve_contacts
-from granfrac.nscd.local import delassus_block
+from contacts_only import contact_frames, solve_contacts
 from granfrac.nscd.solver import PARALLEL_SWEEP_SIZE
 
 
@@ -30,12 +29,11 @@ def lattice_problem(side: int, seed: int = 0):
     c_rj = np.ascontiguousarray(point - rows[c_j])
     inv_m = np.zeros((n + 1, 3))
     inv_m[:n] = [1.0, 1.0, 8.0]
-    c_w = np.array([delassus_block(inv_m, a, b, *c_ri[c], *c_rj[c], *normal[c])
-                    for c, (a, b) in enumerate(pairs)])
+    frame, c_w = contact_frames(c_i, c_j, c_ri, c_rj, normal, inv_m)
     v = np.zeros((n + 1, 3))
     v[:n] = 0.01 * rng.standard_normal((n, 3))
-    return dict(v=v, inv_m=inv_m, centres=rows, c_i=c_i, c_j=c_j, normal=normal, c_ri=c_ri,
-                c_rj=c_rj, c_w=c_w, mu=np.full(len(pairs), 0.3), unmin=np.zeros(len(pairs)))
+    return dict(v=v, inv_m=inv_m, centres=rows, c_i=c_i, c_j=c_j, frame=frame, c_w=c_w,
+                mu=np.full(len(pairs), 0.3), unmin=np.zeros(len(pairs)))
 
 
 def solve(p, threads: int):
@@ -58,7 +56,8 @@ def test_groups_are_stable_and_share_no_body():
     order, start = np.zeros(nc, dtype=np.int64), np.zeros(N_GROUPS + 1, dtype=np.int64)
     n_rows = len(p["v"])
     label = split_bodies(p["centres"][:, 0], n_rows - 1, n_rows)
-    group_interactions(nc, p["c_i"], p["c_j"], label, order, start)
+    group_interactions(nc, p["c_i"], p["c_j"], label, np.zeros(nc, dtype=np.bool_), order,
+                       start)
     assert sorted(order) == list(range(nc)) and start[0] == 0 and start[-1] == nc
     bodies = []
     for g in range(N_GROUPS):
@@ -73,6 +72,24 @@ def test_groups_are_stable_and_share_no_body():
             bodies.append(set(p["c_i"][members]) | set(p["c_j"][members]))
     assert not bodies[0] & bodies[1]
     assert start[1] == pytest.approx(start[2] - start[1], rel=0.05)  # balanced blocks
+
+
+def test_skipped_interactions_leave_the_order():
+    """Broken cohesive interactions are left out: the others keep their groups and order."""
+    p = lattice_problem(12)
+    nc = len(p["c_i"])
+    n_rows = len(p["v"])
+    label = split_bodies(p["centres"][:, 0], n_rows - 1, n_rows)
+    every, start = np.zeros(nc, dtype=np.int64), np.zeros(N_GROUPS + 1, dtype=np.int64)
+    group_interactions(nc, p["c_i"], p["c_j"], label, np.zeros(nc, dtype=np.bool_), every,
+                       start)
+    skip = np.arange(nc) % 3 == 0
+    order, kept_start = np.zeros(nc, dtype=np.int64), np.zeros(N_GROUPS + 1, dtype=np.int64)
+    group_interactions(nc, p["c_i"], p["c_j"], label, skip, order, kept_start)
+    assert kept_start[-1] == nc - skip.sum()
+    for g in range(N_GROUPS):
+        expected = [k for k in every[start[g]:start[g + 1]] if not skip[k]]
+        assert order[kept_start[g]:kept_start[g + 1]].tolist() == expected
 
 
 @pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs two threads")

@@ -12,8 +12,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from contacts_only import solve_contacts
-from granfrac.nscd.local import delassus_block
+from contacts_only import contact_frames, solve_contacts
 from granfrac.nscd.residual import natural_map_residual
 
 ORACLES = Path(__file__).resolve().parent / "oracles"
@@ -43,13 +42,9 @@ def _engine_problem(data):
     inv_m[:n] = data["minv"].reshape(n, 3)
     v = np.zeros((n + 1, 3))
     v[:n] = data["vfree"].reshape(n, 3)
-    c_w = np.zeros((nc, 3))
-    for c in range(nc):
-        c_w[c] = delassus_block(inv_m, c_i[c], c_j[c], c_ri[c, 0], c_ri[c, 1], c_rj[c, 0],
-                                c_rj[c, 1], normal[c, 0], normal[c, 1])
-    return dict(v=v, inv_m=inv_m, centres=centres, nc=nc, c_i=c_i, c_j=c_j, normal=normal,
-                c_ri=c_ri, c_rj=c_rj, c_w=c_w, mu=np.ascontiguousarray(data["mu"]),
-                unmin=np.zeros(nc))
+    frame, c_w = contact_frames(c_i, c_j, c_ri, c_rj, normal, inv_m)
+    return dict(v=v, inv_m=inv_m, centres=centres, nc=nc, c_i=c_i, c_j=c_j, frame=frame,
+                c_w=c_w, mu=np.ascontiguousarray(data["mu"]), unmin=np.zeros(nc))
 
 
 def _operator(data):

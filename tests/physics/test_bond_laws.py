@@ -95,11 +95,16 @@ def test_resisting_torque_of_a_small_relative_rotation():
     e.q[1, 2] += theta
     e.step()  # measures Δ at the turned position
     e.step()  # r = -h K Δ with u = 0
-    b = e.bonds
     b = e.bond_arrays
-    fx = (b.r[:, 0] * b.normal[:, 0] - b.r[:, 1] * b.normal[:, 1]) / H
-    fy = (b.r[:, 0] * b.normal[:, 1] + b.r[:, 1] * b.normal[:, 0]) / H
-    torque_j = np.sum(b.rj[:, 0] * fy - b.rj[:, 1] * fx)
+    # The frame of each interaction at these (unchanged) coordinates: normal and lever arm on j.
+    lever_i, lever_j = (np.array([[np.cos(e.q[k, 2]), -np.sin(e.q[k, 2])],
+                                  [np.sin(e.q[k, 2]), np.cos(e.q[k, 2])]]) @ points.T
+                        for k, points in ((0, b.point_i), (1, b.point_j)))
+    span = (e.q[1, :2] + lever_j.T) - (e.q[0, :2] + lever_i.T)
+    normal = span / np.linalg.norm(span, axis=1)[:, None]
+    fx = (b.r[:, 0] * normal[:, 0] - b.r[:, 1] * normal[:, 1]) / H
+    fy = (b.r[:, 0] * normal[:, 1] + b.r[:, 1] * normal[:, 0]) / H
+    torque_j = np.sum(lever_j[0] * fy - lever_j[1] * fx)
     R = np.linalg.norm(b.point_j[0])
     assert R == pytest.approx(e.radius_eq.min())
     assert torque_j == pytest.approx(-2 * b.kn[0] * R**2 * theta, rel=1e-2)

@@ -25,25 +25,24 @@ import math
 
 from numba import njit, prange
 
-from granfrac.nscd.local import relative_velocity
+from granfrac.nscd.local import frame_velocity
 
 
 @njit(cache=True, parallel=True)
-def advance_contacts(n_contacts, c_i, c_j, c_ri, c_rj, c_normal, c_point, c_gap, v_mean,
-                     n_bodies, h):
+def advance_contacts(n_contacts, c_order, row_ij, row_frame, row_lever, c_normal, c_point,
+                     c_gap, v_mean, n_bodies, h):
     """Move every contact with its bodies over a step of length h: c_gap, c_point and c_normal
-    (fields of ContactArrays, nscd.interactions) are updated in place.
+    (fields of ContactArrays, nscd.interactions) of contact c_order[k] are updated in place
+    from row k of the step (its bodies, frame and lever arms at the step's start).
 
-    v_mean (n_rows, 3): θ-mean velocities of the step; c_ri, c_rj: the lever arms of the step's
-    start.
+    v_mean (n_rows, 3): θ-mean velocities of the step.
     """
-    for c in prange(n_contacts):
-        i = c_i[c]
-        j = c_j[c]
-        rix, riy = c_ri[c, 0], c_ri[c, 1]
-        rjx, rjy = c_rj[c, 0], c_rj[c, 1]
-        nx, ny = c_normal[c, 0], c_normal[c, 1]
-        un, _ = relative_velocity(v_mean, i, j, rix, riy, rjx, rjy, nx, ny)
+    for k in prange(n_contacts):
+        c = c_order[k]
+        i = row_ij[k, 0]
+        j = row_ij[k, 1]
+        rix, riy, rjx, rjy = row_lever[k, 0], row_lever[k, 1], row_lever[k, 2], row_lever[k, 3]
+        un, _ = frame_velocity(v_mean, i, j, row_frame, k)
         c_gap[c] += h * un
         # Material point velocity v + ω perp(r) on each body, averaged.
         px = v_mean[i, 0] - v_mean[i, 2] * riy + v_mean[j, 0] - v_mean[j, 2] * rjy
@@ -51,6 +50,7 @@ def advance_contacts(n_contacts, c_i, c_j, c_ri, c_rj, c_normal, c_point, c_gap,
         c_point[c, 0] += 0.5 * h * px
         c_point[c, 1] += 0.5 * h * py
         if i < n_bodies:
+            nx, ny = c_normal[c, 0], c_normal[c, 1]
             turn = 0.5 * h * (v_mean[i, 2] + v_mean[j, 2])
             cos_t = math.cos(turn)
             sin_t = math.sin(turn)

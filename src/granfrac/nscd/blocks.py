@@ -29,16 +29,21 @@ def split_bodies(x: np.ndarray, n_bodies: int, n_rows: int) -> np.ndarray:
 
 
 @njit(cache=True)
-def group_interactions(n, rows_i, rows_j, label, order, start):
-    """Order (n,) of the interactions, grouped (block 0, block 1, shared) and stable within a
-    group; start (N_GROUPS + 1,) the first position of each group, then n."""
+def group_interactions(n, rows_i, rows_j, label, skip, order, start):
+    """Order of the interactions 0..n-1 but those with skip set (broken cohesive ones), grouped
+    (block 0, block 1, shared) and stable within a group; start (N_GROUPS + 1,) the first
+    position of each group, then the number of interactions ordered."""
     start[:] = 0
     for k in range(n):
-        start[_group(label[rows_i[k]], label[rows_j[k]]) + 1] += 1
+        if not skip[k]:
+            start[_group(label[rows_i[k]], label[rows_j[k]]) + 1] += 1
     for g in range(N_GROUPS):
         start[g + 1] += start[g]
+    n_ordered = start[N_GROUPS]
     # Fill each group from its end, walking backwards: stable, and no cursor array needed.
     for k in range(n - 1, -1, -1):
+        if skip[k]:
+            continue
         g = _group(label[rows_i[k]], label[rows_j[k]])
         last = start[g + 1] - 1
         order[last] = k
@@ -46,7 +51,7 @@ def group_interactions(n, rows_i, rows_j, label, order, start):
     # start[g + 1] now holds the first position of group g: shift back.
     for g in range(N_GROUPS):
         start[g] = start[g + 1]
-    start[N_GROUPS] = n
+    start[N_GROUPS] = n_ordered
 
 
 @njit(cache=True, inline="always")

@@ -22,7 +22,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from granfrac.nscd.local import apply_impulse, delassus_block, relative_velocity
+from granfrac.nscd.blocks import N_GROUPS
+from granfrac.nscd.local import apply_frame_impulse, frame_delassus, frame_velocity, set_frame
 
 
 @njit(cache=True, inline="always")
@@ -38,14 +39,16 @@ def _world_point(q, rot, body, px, py):
 
 
 @njit(cache=True, parallel=True)
-def assemble_bonds(n_bonds, b_i, b_j, b_pi, b_pj, q, rot, b_kn, b_kt, b_cn, b_ct, b_delta,
-                   b_broken, v, inv_m, h, theta, b_normal, b_ri, b_rj, b_minv, b_bias, b_a,
-                   b_u0):
-    """The start of a step for every interaction: its frame normal and lever arms (B, 2) at
-    coordinates q (rot: (n_rows, 2) cosines and sines of the angles), and for an intact one the
-    constants of the implicit law: (I + A W)⁻¹ (B, 4 row-major), h K Δ (B, 2), A (B, 2) and
-    the start-of-step local velocity u⁻ (B, 2)."""
-    for b in prange(n_bonds):
+def assemble_bonds(n_intact, b_order, b_i, b_j, b_pi, b_pj, q, rot, b_kn, b_kt, b_cn, b_ct,
+                   b_delta, b_r, v, inv_m, h, theta, implicit, row_ij, row_frame, row_law,
+                   row_u0, row_r):
+    """The rows of the intact interactions at the start of a step, in sweep order: row k holds
+    interaction b_order[k], its bodies, its frame (nscd.local) at coordinates q (rot: (n_rows, 2)
+    cosines and sines of the angles), the constants of the implicit law (I + A W)⁻¹ row-major,
+    A and h K Δ (row_law (B, 8)), the start-of-step local velocity u⁻ and the impulse to start
+    from: the last step's (warm start) if implicit, else the explicit r = -h (K Δ + C u⁻)."""
+    for k in prange(n_intact):
+        b = b_order[k]
         i = b_i[b]
         j = b_j[b]
         xi, yi = _world_point(q, rot, i, b_pi[b, 0], b_pi[b, 1])
@@ -53,17 +56,11 @@ def assemble_bonds(n_bonds, b_i, b_j, b_pi, b_pj, q, rot, b_kn, b_kt, b_cn, b_ct
         dx = xj - xi
         dy = yj - yi
         length = np.sqrt(dx * dx + dy * dy)
-        if length > 0.0:
-            b_normal[b, 0] = dx / length
-            b_normal[b, 1] = dy / length
-        rix, riy = xi - q[i, 0], yi - q[i, 1]
-        rjx, rjy = xj - q[j, 0], yj - q[j, 1]
-        b_ri[b, 0], b_ri[b, 1] = rix, riy
-        b_rj[b, 0], b_rj[b, 1] = rjx, rjy
-        if b_broken[b]:
-            continue
-        nx, ny = b_normal[b, 0], b_normal[b, 1]
-        w_nn, w_nt, w_tt = delassus_block(inv_m, i, j, rix, riy, rjx, rjy, nx, ny)
+        row_ij[k, 0] = i
+        row_ij[k, 1] = j
+        set_frame(row_frame, k, xi - q[i, 0], yi - q[i, 1], xj - q[j, 0], yj - q[j, 1],
+                  dx / length, dy / length)
+        w_nn, w_nt, w_tt = frame_delassus(inv_m, i, j, row_frame, k)
         a_n = h * (h * theta * b_kn[b] + b_cn[b])
         a_t = h * (h * theta * b_kt[b] + b_ct[b])
         m00 = 1.0 + a_n * w_nn
@@ -71,93 +68,80 @@ def assemble_bonds(n_bonds, b_i, b_j, b_pi, b_pj, q, rot, b_kn, b_kt, b_cn, b_ct
         m10 = a_t * w_nt
         m11 = 1.0 + a_t * w_tt
         det = m00 * m11 - m01 * m10
-        b_minv[b, 0] = m11 / det
-        b_minv[b, 1] = -m01 / det
-        b_minv[b, 2] = -m10 / det
-        b_minv[b, 3] = m00 / det
-        b_a[b, 0] = a_n
-        b_a[b, 1] = a_t
-        b_bias[b, 0] = h * b_kn[b] * b_delta[b, 0]
-        b_bias[b, 1] = h * b_kt[b] * b_delta[b, 1]
-        b_u0[b, 0], b_u0[b, 1] = relative_velocity(v, i, j, rix, riy, rjx, rjy, nx, ny)
+        row_law[k, 0] = m11 / det
+        row_law[k, 1] = -m01 / det
+        row_law[k, 2] = -m10 / det
+        row_law[k, 3] = m00 / det
+        row_law[k, 4] = a_n
+        row_law[k, 5] = a_t
+        row_law[k, 6] = h * b_kn[b] * b_delta[b, 0]
+        row_law[k, 7] = h * b_kt[b] * b_delta[b, 1]
+        un, ut = frame_velocity(v, i, j, row_frame, k)
+        row_u0[k, 0] = un
+        row_u0[k, 1] = ut
+        if implicit:
+            row_r[k, 0] = b_r[b, 0]
+            row_r[k, 1] = b_r[b, 1]
+        else:
+            row_r[k, 0] = -h * (b_kn[b] * b_delta[b, 0] + b_cn[b] * un)
+            row_r[k, 1] = -h * (b_kt[b] * b_delta[b, 1] + b_ct[b] * ut)
 
 
 @njit(cache=True)
 def sweep_bonds(bonds, first, last, v, inv_m):
-    """One Gauss–Seidel pass over the intact interactions order[first:last] of ``bonds``;
-    return (Σ|δr|², Σ|r|²)."""
-    b_r = bonds.r
+    """One Gauss–Seidel pass over the rows first:last of ``bonds`` (BondArrays); return
+    (Σ|δr|², Σ|r|²)."""
+    ij = bonds.row_ij
+    frame = bonds.row_frame
+    law = bonds.row_law
+    r = bonds.row_r
     change = 0.0
     norm = 0.0
     for k in range(first, last):
-        b = bonds.order[k]
-        if bonds.broken[b]:
-            continue
-        i = bonds.i[b]
-        j = bonds.j[b]
-        rix, riy, rjx, rjy = bonds.ri[b, 0], bonds.ri[b, 1], bonds.rj[b, 0], bonds.rj[b, 1]
-        nx, ny = bonds.normal[b, 0], bonds.normal[b, 1]
-        un, ut = relative_velocity(v, i, j, rix, riy, rjx, rjy, nx, ny)
-        res_n = b_r[b, 0] + bonds.bias[b, 0] + bonds.a[b, 0] * un
-        res_t = b_r[b, 1] + bonds.bias[b, 1] + bonds.a[b, 1] * ut
-        drn = -(bonds.minv[b, 0] * res_n + bonds.minv[b, 1] * res_t)
-        drt = -(bonds.minv[b, 2] * res_n + bonds.minv[b, 3] * res_t)
-        apply_impulse(v, inv_m, i, j, rix, riy, rjx, rjy, nx, ny, drn, drt)
-        b_r[b, 0] += drn
-        b_r[b, 1] += drt
+        i = ij[k, 0]
+        j = ij[k, 1]
+        un, ut = frame_velocity(v, i, j, frame, k)
+        res_n = r[k, 0] + law[k, 6] + law[k, 4] * un
+        res_t = r[k, 1] + law[k, 7] + law[k, 5] * ut
+        drn = -(law[k, 0] * res_n + law[k, 1] * res_t)
+        drt = -(law[k, 2] * res_n + law[k, 3] * res_t)
+        apply_frame_impulse(v, inv_m, i, j, frame, k, drn, drt)
+        r[k, 0] += drn
+        r[k, 1] += drt
         change += drn * drn + drt * drt
-        norm += b_r[b, 0] * b_r[b, 0] + b_r[b, 1] * b_r[b, 1]
+        norm += r[k, 0] * r[k, 0] + r[k, 1] * r[k, 1]
     return change, norm
 
 
 @njit(cache=True)
 def apply_bond_impulses(bonds, v, inv_m):
-    """Warm start: add the velocity changes of the current impulses of intact interactions."""
-    b_r = bonds.r
-    for b in range(bonds.i.shape[0]):
-        if bonds.broken[b]:
-            b_r[b, 0] = 0.0
-            b_r[b, 1] = 0.0
-            continue
-        apply_impulse(v, inv_m, bonds.i[b], bonds.j[b], bonds.ri[b, 0], bonds.ri[b, 1],
-                      bonds.rj[b, 0], bonds.rj[b, 1], bonds.normal[b, 0], bonds.normal[b, 1],
-                      b_r[b, 0], b_r[b, 1])
-
-
-@njit(cache=True)
-def explicit_bond_impulses(bonds, h):
-    """Explicit option: r = h F with F = -K Δ - C u from the start of the step."""
-    b_r = bonds.r
-    for b in range(bonds.i.shape[0]):
-        if bonds.broken[b]:
-            b_r[b, 0] = 0.0
-            b_r[b, 1] = 0.0
-            continue
-        b_r[b, 0] = -h * (bonds.kn[b] * bonds.delta[b, 0] + bonds.cn[b] * bonds.u0[b, 0])
-        b_r[b, 1] = -h * (bonds.kt[b] * bonds.delta[b, 1] + bonds.ct[b] * bonds.u0[b, 1])
+    """Warm start: add the velocity changes of the rows' impulses (the intact interactions)."""
+    for k in range(bonds.start[N_GROUPS]):
+        apply_frame_impulse(v, inv_m, bonds.row_ij[k, 0], bonds.row_ij[k, 1], bonds.row_frame,
+                            k, bonds.row_r[k, 0], bonds.row_r[k, 1])
 
 
 @njit(cache=True, parallel=True)
-def end_bonds(n_bonds, b_i, b_j, b_pi, b_pj, b_ri, b_rj, b_normal, b_l0, b_kn, b_kt, b_cn,
-              b_ct, b_dn_max, b_dt_max, b_u0, b_delta, b_broken, q, rot, v, h, theta, implicit,
-              b_energy, b_broke_now):
-    """End of step for every intact interaction: new Δ (Δ_n from the cohesion points at the
-    new coordinates q, rot; Δ_t advanced by h ū_t, u⁺ taken in the start-of-step frame as in
-    the sweep) and the breakage test (b_broke_now); and its energies in b_energy (B, 3): the
-    elastic energy ½ kn Δn² + ½ kt Δt² if it holds, that energy if it broke now, and the work
-    of its damper over the step, -h C u (u⁺ implicit, u⁻ explicit) against
-    ū = θ u⁺ + (1 - θ) u⁻ (the energy it takes out, nscd.energy). Zeros for one broken before.
+def end_bonds(n_intact, b_order, b_pi, b_pj, b_l0, b_kn, b_kt, b_cn, b_ct, b_dn_max, b_dt_max,
+              b_delta, b_broken, b_r, q, rot, v, h, theta, implicit, row_ij, row_frame, row_u0,
+              row_r, b_energy, b_broke_now):
+    """End of step for every intact interaction (the rows of assemble_bonds): its impulse back
+    to b_r, new Δ (Δ_n from the cohesion points at the new coordinates q, rot; Δ_t advanced by
+    h ū_t, u⁺ taken in the start-of-step frame as in the sweep) and the breakage test
+    (b_broke_now); and its energies in b_energy (B, 3): the elastic energy ½ kn Δn² + ½ kt Δt²
+    if it holds, that energy if it broke now, and the work of its damper over the step,
+    -h C u (u⁺ implicit, u⁻ explicit) against ū = θ u⁺ + (1 - θ) u⁻ (the energy it takes
+    out, nscd.energy). The rows of the interactions broken before are zeros (clear_broken).
     """
-    for b in prange(n_bonds):
+    for k in prange(n_intact):
+        b = b_order[k]
+        i = row_ij[k, 0]
+        j = row_ij[k, 1]
+        b_r[b, 0] = row_r[k, 0]
+        b_r[b, 1] = row_r[k, 1]
         b_broke_now[b] = False
-        if b_broken[b]:
-            b_energy[b, 0] = b_energy[b, 1] = b_energy[b, 2] = 0.0
-            continue
-        i = b_i[b]
-        j = b_j[b]
-        un1, ut1 = relative_velocity(v, i, j, b_ri[b, 0], b_ri[b, 1], b_rj[b, 0], b_rj[b, 1],
-                                     b_normal[b, 0], b_normal[b, 1])
-        un0, ut0 = b_u0[b, 0], b_u0[b, 1]
+        un1, ut1 = frame_velocity(v, i, j, row_frame, k)
+        un0, ut0 = row_u0[k, 0], row_u0[k, 1]
         un = un1 if implicit else un0
         ut = ut1 if implicit else ut0
         b_energy[b, 2] = h * (b_cn[b] * un * (theta * un1 + (1.0 - theta) * un0)
@@ -175,6 +159,17 @@ def end_bonds(n_bonds, b_i, b_j, b_pi, b_pj, b_ri, b_rj, b_normal, b_l0, b_kn, b
         else:
             b_energy[b, 0] = energy
             b_energy[b, 1] = 0.0
+
+
+@njit(cache=True)
+def clear_broken(bonds):
+    """Zero the impulse, the energies and the breakage flag of every broken interaction: they
+    leave the rows (blocks.group_interactions skips them), and bond_energies sums all."""
+    for b in range(bonds.i.shape[0]):
+        if bonds.broken[b]:
+            bonds.r[b, 0] = bonds.r[b, 1] = 0.0
+            bonds.energy[b, 0] = bonds.energy[b, 1] = bonds.energy[b, 2] = 0.0
+            bonds.broke_now[b] = False
 
 
 @njit(cache=True)

@@ -20,52 +20,58 @@ start of the step and g* = g + h (1 - θ) u_n(v) the predicted gap:
   g* <= 0 instead, Moreau's rule, lets pairs that close in the second half of the step overlap
   by up to h (1 - θ) |u_n|, and dense elastic mixing then piles overlaps up to 0.02 d.)
 
-The bound is written ``u_n⁺ >= un_min``; ``un_min = -inf`` marks a contact that exerts nothing
-this step. Coulomb friction |r_t| <= μ r_n, r_t opposing u_t⁺ when sliding.
+The bound is written ``u_n⁺ >= un_min``. Coulomb friction |r_t| <= μ r_n, r_t opposing u_t⁺ when sliding.
 """
 
 from __future__ import annotations
 
-import numpy as np
 from numba import njit, prange
 
-from granfrac.nscd.local import apply_impulse, delassus_block, relative_velocity
+from granfrac.nscd.local import apply_frame_impulse, frame_delassus, frame_velocity, set_frame
 
-INACTIVE = -np.inf
+# Column of a contact row's law that holds its Signorini bound.
+UNMIN = 4
 
 
 @njit(cache=True, parallel=True)
-def assemble_contacts(n_contacts, c_i, c_j, c_normal, c_point, c_gap, q, v, inv_m, h, theta,
-                      restitution, relaxation, c_ri, c_rj, c_w, c_unmin):
-    """Lever arms, Delassus blocks and Signorini bounds of the contacts at the start of a step.
+def assemble_contacts(n_contacts, c_order, c_i, c_j, c_normal, c_point, c_gap, c_mu, c_r, q, v,
+                      inv_m, h, theta, restitution, relaxation, row_ij, row_frame, row_law,
+                      row_r, row_lever):
+    """The rows of the contacts at the start of a step, in sweep order: bodies, frame, Delassus
+    block, μ, Signorini bound and warm-start impulse of contact c_order[k] in row k.
 
     The fields of a ContactArrays record (nscd.interactions) by name; q, v: (n_rows, 3)
-    start-of-step coordinates and velocities; inv_m (n_rows, 3). Outputs c_ri, c_rj, c_w,
-    c_unmin. (A parallel kernel takes arrays, not the record: Numba 0.68 loses some stores of
-    a parallel loop into a record's arrays.)
+    start-of-step coordinates and velocities; inv_m (n_rows, 3). (A parallel kernel takes
+    arrays, not the record: Numba 0.68 loses some stores of a parallel loop into a record's
+    arrays.)
     """
-    for c in prange(n_contacts):
+    for k in prange(n_contacts):
+        c = c_order[k]
         i = c_i[c]
         j = c_j[c]
         rix = c_point[c, 0] - q[i, 0]
         riy = c_point[c, 1] - q[i, 1]
         rjx = c_point[c, 0] - q[j, 0]
         rjy = c_point[c, 1] - q[j, 1]
-        nx = c_normal[c, 0]
-        ny = c_normal[c, 1]
-        c_ri[c, 0], c_ri[c, 1] = rix, riy
-        c_rj[c, 0], c_rj[c, 1] = rjx, rjy
-        c_w[c, 0], c_w[c, 1], c_w[c, 2] = delassus_block(inv_m, i, j, rix, riy, rjx, rjy, nx, ny)
-        un, _ = relative_velocity(v, i, j, rix, riy, rjx, rjy, nx, ny)
+        row_ij[k, 0] = i
+        row_ij[k, 1] = j
+        row_lever[k, 0], row_lever[k, 1], row_lever[k, 2], row_lever[k, 3] = rix, riy, rjx, rjy
+        set_frame(row_frame, k, rix, riy, rjx, rjy, c_normal[c, 0], c_normal[c, 1])
+        row_law[k, 0], row_law[k, 1], row_law[k, 2] = frame_delassus(inv_m, i, j, row_frame, k)
+        row_law[k, 3] = c_mu[c]
+        row_r[k, 0] = c_r[c, 0]
+        row_r[k, 1] = c_r[c, 1]
+        un, _ = frame_velocity(v, i, j, row_frame, k)
         gap = c_gap[c]
         g_star = gap + h * (1.0 - theta) * un
         if restitution > 0.0:
             if gap + h * un <= 0.0:
-                c_unmin[c] = -restitution * min(un, 0.0)
+                unmin = -restitution * min(un, 0.0)
             else:
-                c_unmin[c] = -max(g_star, 0.0) / (h * theta)
+                unmin = -max(g_star, 0.0) / (h * theta)
         else:
-            c_unmin[c] = -(1.0 if g_star > 0.0 else relaxation) * g_star / (h * theta)
+            unmin = -(1.0 if g_star > 0.0 else relaxation) * g_star / (h * theta)
+        row_law[k, UNMIN] = unmin
 
 
 @njit(cache=True)
@@ -100,36 +106,33 @@ def coulomb_impulse(u0n, u0t, w_nn, w_nt, w_tt, mu, unmin):
 
 @njit(cache=True)
 def sweep_contacts(contacts, first, last, v, inv_m):
-    """One Gauss–Seidel pass over the contacts order[first:last] of ``contacts``
-    (ContactArrays); return (Σ|δr|², Σ|r|²) for the stop test.
+    """One Gauss–Seidel pass over the rows first:last of ``contacts`` (ContactArrays); return
+    (Σ|δr|², Σ|r|²) for the stop test.
 
     v (n_rows, 3) holds the current velocities, which include every current impulse.
     """
-    c_r = contacts.r
+    ij = contacts.row_ij
+    frame = contacts.row_frame
+    law = contacts.row_law
+    r = contacts.row_r
     change = 0.0
     norm = 0.0
     for k in range(first, last):
-        c = contacts.order[k]
-        unmin = contacts.unmin[c]
-        if unmin == INACTIVE:
-            continue
-        i = contacts.i[c]
-        j = contacts.j[c]
-        rix, riy = contacts.ri[c, 0], contacts.ri[c, 1]
-        rjx, rjy = contacts.rj[c, 0], contacts.rj[c, 1]
-        nx, ny = contacts.normal[c, 0], contacts.normal[c, 1]
-        w_nn, w_nt, w_tt = contacts.w[c, 0], contacts.w[c, 1], contacts.w[c, 2]
-        un, ut = relative_velocity(v, i, j, rix, riy, rjx, rjy, nx, ny)
-        rn_old, rt_old = c_r[c, 0], c_r[c, 1]
+        unmin = law[k, UNMIN]
+        i = ij[k, 0]
+        j = ij[k, 1]
+        w_nn, w_nt, w_tt = law[k, 0], law[k, 1], law[k, 2]
+        un, ut = frame_velocity(v, i, j, frame, k)
+        rn_old, rt_old = r[k, 0], r[k, 1]
         u0n = un - w_nn * rn_old - w_nt * rt_old
         u0t = ut - w_nt * rn_old - w_tt * rt_old
-        rn, rt = coulomb_impulse(u0n, u0t, w_nn, w_nt, w_tt, contacts.mu[c], unmin)
+        rn, rt = coulomb_impulse(u0n, u0t, w_nn, w_nt, w_tt, law[k, 3], unmin)
         drn = rn - rn_old
         drt = rt - rt_old
         if drn != 0.0 or drt != 0.0:
-            apply_impulse(v, inv_m, i, j, rix, riy, rjx, rjy, nx, ny, drn, drt)
-            c_r[c, 0] = rn
-            c_r[c, 1] = rt
+            apply_frame_impulse(v, inv_m, i, j, frame, k, drn, drt)
+            r[k, 0] = rn
+            r[k, 1] = rt
         change += drn * drn + drt * drt
         norm += rn * rn + rt * rt
     return change, norm
@@ -137,13 +140,17 @@ def sweep_contacts(contacts, first, last, v, inv_m):
 
 @njit(cache=True)
 def apply_contact_impulses(contacts, n_contacts, v, inv_m):
-    """Warm start: add the velocity changes of the current impulses (inactive ones are zeroed)."""
-    c_r = contacts.r
-    for c in range(n_contacts):
-        if contacts.unmin[c] == INACTIVE:
-            c_r[c, 0] = 0.0
-            c_r[c, 1] = 0.0
-            continue
-        apply_impulse(v, inv_m, contacts.i[c], contacts.j[c], contacts.ri[c, 0],
-                      contacts.ri[c, 1], contacts.rj[c, 0], contacts.rj[c, 1],
-                      contacts.normal[c, 0], contacts.normal[c, 1], c_r[c, 0], c_r[c, 1])
+    """Warm start: add the velocity changes of the rows' impulses."""
+    r = contacts.row_r
+    for k in range(n_contacts):
+        apply_frame_impulse(v, inv_m, contacts.row_ij[k, 0], contacts.row_ij[k, 1],
+                            contacts.row_frame, k, r[k, 0], r[k, 1])
+
+
+@njit(cache=True)
+def store_contact_impulses(contacts, n_contacts):
+    """The solved impulses of the rows back to their contacts (contacts.r, in pair order)."""
+    for k in range(n_contacts):
+        c = contacts.order[k]
+        contacts.r[c, 0] = contacts.row_r[k, 0]
+        contacts.r[c, 1] = contacts.row_r[k, 1]

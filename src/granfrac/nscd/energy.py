@@ -17,28 +17,27 @@ from __future__ import annotations
 
 from numba import njit
 
-from granfrac.nscd.local import relative_velocity
+from granfrac.nscd.local import frame_velocity
 
 
 @njit(cache=True)
 def contact_work(contacts, n_contacts, v_start, v_end, theta, n_bodies):
-    """(D_friction, D_shocks, W_walls) of the contacts (ContactArrays) over the step just
-    taken."""
+    """(D_friction, D_shocks, W_walls) of the contacts (the rows of ContactArrays) over the
+    step just taken."""
     friction = 0.0
     shocks = 0.0
     walls = 0.0
-    for c in range(n_contacts):
-        i = contacts.i[c]
-        j = contacts.j[c]
-        rix, riy = contacts.ri[c, 0], contacts.ri[c, 1]
-        rjx, rjy = contacts.rj[c, 0], contacts.rj[c, 1]
-        nx, ny = contacts.normal[c, 0], contacts.normal[c, 1]
-        un1, ut1 = relative_velocity(v_end, i, j, rix, riy, rjx, rjy, nx, ny)
-        un0, ut0 = relative_velocity(v_start, i, j, rix, riy, rjx, rjy, nx, ny)
-        rn, rt = contacts.r[c, 0], contacts.r[c, 1]
+    frame = contacts.row_frame
+    for k in range(n_contacts):
+        i = contacts.row_ij[k, 0]
+        j = contacts.row_ij[k, 1]
+        un1, ut1 = frame_velocity(v_end, i, j, frame, k)
+        un0, ut0 = frame_velocity(v_start, i, j, frame, k)
+        rn, rt = contacts.row_r[k, 0], contacts.row_r[k, 1]
         shocks -= rn * (theta * un1 + (1.0 - theta) * un0)
         friction -= rt * (theta * ut1 + (1.0 - theta) * ut0)
         if i >= n_bodies:
+            nx, ny = frame[k, 0], frame[k, 1]
             px = rn * nx - rt * ny
             py = rn * ny + rt * nx
             walls += px * v_end[i, 0] + py * v_end[i, 1]

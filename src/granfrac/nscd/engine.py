@@ -19,7 +19,7 @@ from granfrac.contact.detect import detect_contacts, remap_slots, remember_impul
 from granfrac.contact.persist import advance_contacts, largest_motion
 from granfrac.nscd import bonds as bond_kernels
 from granfrac.nscd.blocks import N_GROUPS, group_interactions, split_bodies
-from granfrac.nscd.contacts import assemble_contacts
+from granfrac.nscd.contacts import assemble_contacts, store_contact_impulses
 from granfrac.nscd.energy import contact_work
 from granfrac.nscd.integrate import (free_velocities, kinetic_energy, update_positions,
                                      update_rotations, world_vertices)
@@ -144,16 +144,28 @@ class Engine:
         self.slot_r = np.zeros((cap, 2))
         self.n_contacts = 0
         self._pair_count = np.zeros(pair_capacity, dtype=np.int64)
+        self._no_contact_skipped = np.zeros(cap, dtype=np.bool_)
 
     def _init_bond_buffers(self) -> None:
         if self.bonds is None:
             self.bonds = no_bonds()
         self.bond_arrays = bond_arrays(self.bonds)
-        b = self.bond_arrays
-        group_interactions(self.bonds.n, b.i, b.j, self.block, b.order, b.start)
-        self.n_broken = int(np.count_nonzero(b.broken))
+        self.n_broken = int(np.count_nonzero(self.bonds.broken))
+        self._group_bonds()
         self._bond_energy = np.zeros(3)
         self.energy = dict.fromkeys(ENERGY_TERMS, 0.0)
+
+    def _group_bonds(self) -> None:
+        """The sweep order of the intact cohesive interactions (the broken ones leave it)."""
+        b = self.bond_arrays
+        group_interactions(self.bonds.n, b.i, b.j, self.block, b.broken, b.order, b.start)
+        bond_kernels.clear_broken(b)
+        self._n_grouped_broken = int(np.count_nonzero(b.broken))
+
+    def _group_contacts(self) -> None:
+        c = self.contacts
+        group_interactions(self.n_contacts, c.i, c.j, self.block, self._no_contact_skipped,
+                           c.order, c.start)
 
     # -- scene changes ------------------------------------------------------------------------
 
@@ -200,8 +212,7 @@ class Engine:
         else those of the last step, moved with their bodies at its end."""
         if self.full_pass_due or self.broad.stale(self.q, self.wall_normal):
             nc = self.detect()
-            c = self.contacts
-            group_interactions(nc, c.i, c.j, self.block, c.order, c.start)
+            self._group_contacts()
             self.q_narrow[:] = self.q
             self.full_pass_due = self.params.refresh_distance <= 0.0
             self.n_full_passes += 1
@@ -229,40 +240,41 @@ class Engine:
         self.v[nb:, 2] = 0.0
         # Detect: contact points of the candidate pairs, or the kept ones moved.
         nc = self._step_contacts()
-        # Assemble: local frames, Delassus blocks, Signorini bounds, bond constants.
+        # Assemble: the rows of the sweep (frames, Delassus blocks, Signorini bounds, bond laws).
         np.copyto(self.v_start, self.v)
-        contacts, bonds = self.contacts, self.bond_arrays
-        assemble_contacts(nc, contacts.i, contacts.j, contacts.normal, contacts.point,
-                          contacts.gap, self.q, self.v_start, self.inv_m, h, theta,
-                          p.restitution, p.overlap_relaxation, contacts.ri, contacts.rj,
-                          contacts.w, contacts.unmin)
-        n_bonds = self.bonds.n
-        if n_bonds:
-            b = bonds
-            bond_kernels.assemble_bonds(n_bonds, b.i, b.j, b.point_i, b.point_j, self.q,
-                                        self.rot, b.kn, b.kt, b.cn, b.ct, b.delta, b.broken,
-                                        self.v_start, self.inv_m, h, theta, b.normal, b.ri,
-                                        b.rj, b.minv, b.bias, b.a, b.u0)
-            if not p.implicit_bonds:
-                bond_kernels.explicit_bond_impulses(bonds, h)
+        c, b = self.contacts, self.bond_arrays
+        assemble_contacts(nc, c.order, c.i, c.j, c.normal, c.point, c.gap, c.mu, c.r, self.q,
+                          self.v_start, self.inv_m, h, theta, p.restitution,
+                          p.overlap_relaxation, c.row_ij, c.row_frame, c.row_law, c.row_r,
+                          c.row_lever)
+        if np.count_nonzero(b.broken) != self._n_grouped_broken:
+            self._group_bonds()  # broken in the last step, or from outside (a checkpoint)
+        n_intact = b.start[N_GROUPS]
+        if n_intact:
+            bond_kernels.assemble_bonds(n_intact, b.order, b.i, b.j, b.point_i, b.point_j,
+                                        self.q, self.rot, b.kn, b.kt, b.cn, b.ct, b.delta, b.r,
+                                        self.v_start, self.inv_m, h, theta, p.implicit_bonds,
+                                        b.row_ij, b.row_frame, b.row_law, b.row_u0, b.row_r)
         # Solve: free velocities, then the Gauss–Seidel sweeps from the warm start.
         free_velocities(self.v, nb, p.gravity[0], p.gravity[1], h)
         # The velocity criterion's floor ‖h g‖_M² (nscd.solver).
         gravity_floor2 = self.total_mass * (p.gravity[0] ** 2 + p.gravity[1] ** 2) * h * h
-        iterations, residual = solve_interactions(self.v, self.inv_m, contacts, nc, bonds,
-                                                  p.tol, p.max_iter, p.implicit_bonds,
+        iterations, residual = solve_interactions(self.v, self.inv_m, c, nc, b, p.tol,
+                                                  p.max_iter, p.implicit_bonds,
                                                   self.group_sums, CRITERIA[p.criterion],
                                                   self.v_sweep, gravity_floor2)
+        store_contact_impulses(c, nc)
         # Integrate: θ-method positions (walls move with their prescribed velocity).
         update_positions(self.q, self.v_start, self.v, h, theta, self.v_mean)
         update_rotations(self.q, self.rot)
         # Bonds: new displacements at the end of the step, then the breakage test.
         n_broken_now = 0
-        if n_bonds:
-            bond_kernels.end_bonds(n_bonds, b.i, b.j, b.point_i, b.point_j, b.ri, b.rj,
-                                   b.normal, b.l0, b.kn, b.kt, b.cn, b.ct, b.dn_max, b.dt_max,
-                                   b.u0, b.delta, b.broken, self.q, self.rot, self.v, h, theta,
-                                   p.implicit_bonds, b.energy, b.broke_now)
+        if n_intact:
+            bond_kernels.end_bonds(n_intact, b.order, b.point_i, b.point_j, b.l0, b.kn, b.kt,
+                                   b.cn, b.ct, b.dn_max, b.dt_max, b.delta, b.broken, b.r,
+                                   self.q, self.rot, self.v, h, theta, p.implicit_bonds,
+                                   b.row_ij, b.row_frame, b.row_u0, b.row_r, b.energy,
+                                   b.broke_now)
             n_broken_now = bond_kernels.bond_energies(b.energy, b.broke_now, self._bond_energy)
             self.n_broken += n_broken_now
             self.energy["elastic_energy"] = self._bond_energy[0]
@@ -270,21 +282,21 @@ class Engine:
             if p.track_energy:
                 self.energy["dissipated_damping"] += self._bond_energy[2]
         if p.track_energy:
-            friction, shocks, walls = contact_work(contacts, nc, self.v_start, self.v, theta, nb)
+            friction, shocks, walls = contact_work(c, nc, self.v_start, self.v, theta, nb)
             self.energy["dissipated_friction"] += friction
             self.energy["dissipated_shocks"] += shocks
             self.energy["work_walls"] += walls
         # Persist: move the contacts with their bodies unless a full pass is due next.
         if not self.full_pass_due:
-            advance_contacts(nc, contacts.i, contacts.j, contacts.ri, contacts.rj,
-                             contacts.normal, contacts.point, contacts.gap, self.v_mean, nb, h)
+            advance_contacts(nc, c.order, c.row_ij, c.row_frame, c.row_lever, c.normal,
+                             c.point, c.gap, self.v_mean, nb, h)
             if largest_motion(self.q, self.q_narrow, self.radius_bound, nb) > p.refresh_distance:
                 self.request_full_pass()
         else:
-            remember_impulses(self.broad.n_pairs, nc, contacts, self.slot_feature, self.slot_r)
+            remember_impulses(self.broad.n_pairs, nc, c, self.slot_feature, self.slot_r)
         self.step_count += 1
         self.time += h
-        min_gap = float(contacts.gap[:nc].min()) if nc else np.inf
+        min_gap = float(c.gap[:nc].min()) if nc else np.inf
         return StepStats(iterations=int(iterations), residual=float(residual),
                          converged=bool(residual <= p.tol), n_contacts=nc,
                          n_broken_now=int(n_broken_now), min_gap=min_gap)
@@ -326,8 +338,7 @@ class Engine:
         for name in self.KEPT_CONTACT_FIELDS:
             getattr(self.contacts, name)[:nc] = state[f"contact_{name}"]
         self.n_contacts = nc
-        c = self.contacts
-        group_interactions(nc, c.i, c.j, self.block, c.order, c.start)
+        self._group_contacts()
         self.q_narrow[:] = state["q_narrow"]
         self.full_pass_due = bool(state["full_pass_due"])
 

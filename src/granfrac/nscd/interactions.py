@@ -1,10 +1,18 @@
 """The engine's interaction arrays as two records: the contacts and the cohesive interactions.
 
 Each record is a ``NamedTuple`` of numpy arrays, which Numba passes to a kernel as one argument
-and whose fields a kernel reads by name (``contacts.ri``): a kernel's signature then says which
+and whose fields a kernel reads by name (``contacts.gap``): a kernel's signature then says which
 record it works on, not thirty arrays in a row. Shapes: C is the contact capacity (two slots per
 candidate pair), B the number of cohesive interactions; lever arms run from each body's centre
 to the point, normals from body i to body j (``granfrac.state``).
+
+Each record has two parts. The interactions' own state is indexed by interaction (``c``, ``b``):
+contacts in pair order, cohesive interactions in the order of bonds.h5. What the sweep reads is
+copied by each step's assembly into *rows* in sweep order (``row_*``, indexed by the position
+``k`` in the sweep, ``order[k]`` the interaction): the Gauss–Seidel passes then stream a few
+compact arrays from start to end instead of gathering a dozen, which made them 1.7 times
+faster on the paper's sample (docs/performance.md). The rows' impulses go back to ``r`` at the
+end of the step.
 """
 
 from __future__ import annotations
@@ -14,6 +22,7 @@ from typing import NamedTuple
 import numpy as np
 
 from granfrac.nscd.blocks import N_GROUPS
+from granfrac.nscd.local import FRAME_SIZE
 from granfrac.state import BondSet
 
 
@@ -29,12 +38,14 @@ class ContactArrays(NamedTuple):
     feature: np.ndarray  # (C,) int64 feature id (contact.narrow)
     slot: np.ndarray  # (C,) int64 warm-start slot of the pair (contact.detect)
     r: np.ndarray  # (C, 2) impulse (r_n, r_t) of the step
-    ri: np.ndarray  # (C, 2) lever arm on i
-    rj: np.ndarray  # (C, 2) lever arm on j
-    w: np.ndarray  # (C, 3) Delassus block (W_nn, W_nt, W_tt)
-    unmin: np.ndarray  # (C,) Signorini bound u_n⁺ >= unmin (nscd.contacts)
-    order: np.ndarray  # (C,) int64 sweep order, grouped by blocks (nscd.blocks)
+    order: np.ndarray  # (C,) int64 contact at each position of the sweep (nscd.blocks)
     start: np.ndarray  # (N_GROUPS + 1,) int64 first position of each group in ``order``
+    # Rows in sweep order, written by the assembly (nscd.contacts):
+    row_ij: np.ndarray  # (C, 2) int64 bodies i, j
+    row_frame: np.ndarray  # (C, FRAME_SIZE) H of the contact (nscd.local)
+    row_law: np.ndarray  # (C, 5) W_nn, W_nt, W_tt, μ and the Signorini bound u_n⁺ >= unmin
+    row_r: np.ndarray  # (C, 2) impulse, swept
+    row_lever: np.ndarray  # (C, 4) lever arms (r_i, r_j), for moving the kept contacts
 
 
 class BondArrays(NamedTuple):
@@ -54,18 +65,17 @@ class BondArrays(NamedTuple):
     dt_max: np.ndarray
     delta: np.ndarray  # (B, 2) displacement (Δn, Δt), the BondSet's own array
     broken: np.ndarray  # (B,) bool, the BondSet's own array
-    normal: np.ndarray  # (B, 2) frame at the start of the step
-    ri: np.ndarray  # (B, 2) lever arms at the start of the step
-    rj: np.ndarray
     energy: np.ndarray  # (B, 3) the step's elastic, released and damped energy (nscd.bonds)
     broke_now: np.ndarray  # (B,) bool, broken in this step
-    minv: np.ndarray  # (B, 4) (I + A W)⁻¹, row-major
-    bias: np.ndarray  # (B, 2) h K Δ
-    a: np.ndarray  # (B, 2) A = h (h θ K + C)
-    u0: np.ndarray  # (B, 2) local velocity at the start of the step
     r: np.ndarray  # (B, 2) impulse of the step
-    order: np.ndarray  # (B,) int64 sweep order, grouped by blocks
-    start: np.ndarray  # (N_GROUPS + 1,) int64
+    order: np.ndarray  # (B,) int64 intact interaction at each position of the sweep
+    start: np.ndarray  # (N_GROUPS + 1,) int64; start[N_GROUPS] the number of intact ones
+    # Rows in sweep order, written by the assembly (nscd.bonds):
+    row_ij: np.ndarray  # (B, 2) int64 bodies i, j
+    row_frame: np.ndarray  # (B, FRAME_SIZE) H at the start of the step (nscd.local)
+    row_law: np.ndarray  # (B, 8) (I + A W)⁻¹ row-major, A = h (h θ K + C), h K Δ
+    row_u0: np.ndarray  # (B, 2) local velocity at the start of the step
+    row_r: np.ndarray  # (B, 2) impulse, swept
 
 
 def contact_arrays(capacity: int) -> ContactArrays:
@@ -75,9 +85,10 @@ def contact_arrays(capacity: int) -> ContactArrays:
     index = np.int64
     return ContactArrays(i=zeros(dtype=index), j=zeros(dtype=index), normal=zeros(2),
                          point=zeros(2), gap=zeros(), mu=zeros(), feature=zeros(dtype=index),
-                         slot=zeros(dtype=index), r=zeros(2), ri=zeros(2), rj=zeros(2),
-                         w=zeros(3), unmin=zeros(), order=zeros(dtype=index),
-                         start=np.zeros(N_GROUPS + 1, dtype=index))
+                         slot=zeros(dtype=index), r=zeros(2), order=zeros(dtype=index),
+                         start=np.zeros(N_GROUPS + 1, dtype=index),
+                         row_ij=zeros(2, dtype=index), row_frame=zeros(FRAME_SIZE),
+                         row_law=zeros(5), row_r=zeros(2), row_lever=zeros(4))
 
 
 def bond_arrays(bonds: BondSet) -> BondArrays:
@@ -93,8 +104,8 @@ def bond_arrays(bonds: BondSet) -> BondArrays:
         point_i=const(bonds.point_i, 2), point_j=const(bonds.point_j, 2), l0=const(bonds.l0),
         kn=const(bonds.kn), kt=const(bonds.kt), cn=const(bonds.cn), ct=const(bonds.ct),
         dn_max=const(bonds.dn_max), dt_max=const(bonds.dt_max), delta=bonds.delta,
-        broken=bonds.broken, normal=np.zeros((n, 2)), ri=np.zeros((n, 2)),
-        rj=np.zeros((n, 2)), energy=np.zeros((n, 3)),
-        broke_now=np.zeros(n, dtype=np.bool_), minv=np.zeros((n, 4)), bias=np.zeros((n, 2)),
-        a=np.zeros((n, 2)), u0=np.zeros((n, 2)), r=np.zeros((n, 2)),
-        order=np.zeros(n, dtype=np.int64), start=np.zeros(N_GROUPS + 1, dtype=np.int64))
+        broken=bonds.broken, energy=np.zeros((n, 3)), broke_now=np.zeros(n, dtype=np.bool_),
+        r=np.zeros((n, 2)), order=np.zeros(n, dtype=np.int64),
+        start=np.zeros(N_GROUPS + 1, dtype=np.int64), row_ij=np.zeros((n, 2), dtype=np.int64),
+        row_frame=np.zeros((n, FRAME_SIZE)), row_law=np.zeros((n, 8)), row_u0=np.zeros((n, 2)),
+        row_r=np.zeros((n, 2)))

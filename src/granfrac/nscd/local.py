@@ -12,44 +12,65 @@ and the 2×2 Delassus block, with m⁻¹ and I⁻¹ the inverse mass and inertia
     W_nn = Σ m⁻¹ + I⁻¹ (r × n)²,  W_nt = Σ I⁻¹ (r × n)(r × t),  W_tt = Σ m⁻¹ + I⁻¹ (r × t)²
 
 (n·t = 0 removes the translational cross term). An impulse r = (r_n, r_t) acts as +P on j and
--P on i, P = r_n n + r_t t.
+-P on i, P = r_n n + r_t t, and turns each body by I⁻¹ (r × P) = I⁻¹ (r_n (r × n) + r_t (r × t)).
+
+So H_α is the normal and the four lever-arm products: a step stores them once per interaction
+as its *frame* row (n_x, n_y, r_i × n, r_i × t, r_j × n, r_j × t), which every sweep reads.
 """
 
 from __future__ import annotations
 
 from numba import njit
 
+# Columns of a frame row.
+FRAME_SIZE = 6
+
 
 @njit(cache=True, inline="always")
-def relative_velocity(v, i, j, rix, riy, rjx, rjy, nx, ny):
+def set_frame(frame, k, rix, riy, rjx, rjy, nx, ny):
+    """frame[k] = (n_x, n_y, r_i × n, r_i × t, r_j × n, r_j × t) with t = (-n_y, n_x)."""
+    frame[k, 0] = nx
+    frame[k, 1] = ny
+    frame[k, 2] = rix * ny - riy * nx
+    frame[k, 3] = rix * nx + riy * ny
+    frame[k, 4] = rjx * ny - rjy * nx
+    frame[k, 5] = rjx * nx + rjy * ny
+
+
+@njit(cache=True, inline="always")
+def frame_velocity(v, i, j, frame, k):
     """(u_n, u_t) of the point on j relative to the point on i. v: (n_rows, 3)."""
-    tx, ty = -ny, nx
-    dvx = v[j, 0] - v[j, 2] * rjy - v[i, 0] + v[i, 2] * riy
-    dvy = v[j, 1] + v[j, 2] * rjx - v[i, 1] - v[i, 2] * rix
-    return dvx * nx + dvy * ny, dvx * tx + dvy * ty
+    nx = frame[k, 0]
+    ny = frame[k, 1]
+    dvx = v[j, 0] - v[i, 0]
+    dvy = v[j, 1] - v[i, 1]
+    un = dvx * nx + dvy * ny + v[j, 2] * frame[k, 4] - v[i, 2] * frame[k, 2]
+    ut = dvy * nx - dvx * ny + v[j, 2] * frame[k, 5] - v[i, 2] * frame[k, 3]
+    return un, ut
 
 
 @njit(cache=True, inline="always")
-def apply_impulse(v, inv_m, i, j, rix, riy, rjx, rjy, nx, ny, rn, rt):
+def apply_frame_impulse(v, inv_m, i, j, frame, k, rn, rt):
     """Add the velocity change of impulse (rn, rt): +P on j, -P on i. inv_m: (n_rows, 3)."""
+    nx = frame[k, 0]
+    ny = frame[k, 1]
     px = rn * nx - rt * ny
     py = rn * ny + rt * nx
     v[j, 0] += inv_m[j, 0] * px
     v[j, 1] += inv_m[j, 1] * py
-    v[j, 2] += inv_m[j, 2] * (rjx * py - rjy * px)
+    v[j, 2] += inv_m[j, 2] * (rn * frame[k, 4] + rt * frame[k, 5])
     v[i, 0] -= inv_m[i, 0] * px
     v[i, 1] -= inv_m[i, 1] * py
-    v[i, 2] -= inv_m[i, 2] * (rix * py - riy * px)
+    v[i, 2] -= inv_m[i, 2] * (rn * frame[k, 2] + rt * frame[k, 3])
 
 
 @njit(cache=True, inline="always")
-def delassus_block(inv_m, i, j, rix, riy, rjx, rjy, nx, ny):
-    """(W_nn, W_nt, W_tt) of the interaction."""
-    tx, ty = -ny, nx
-    ani = rix * ny - riy * nx
-    ati = rix * ty - riy * tx
-    anj = rjx * ny - rjy * nx
-    atj = rjx * ty - rjy * tx
+def frame_delassus(inv_m, i, j, frame, k):
+    """(W_nn, W_nt, W_tt) of the interaction of frame row k."""
+    ani = frame[k, 2]
+    ati = frame[k, 3]
+    anj = frame[k, 4]
+    atj = frame[k, 5]
     w_nn = inv_m[i, 0] + inv_m[j, 0] + inv_m[i, 2] * ani * ani + inv_m[j, 2] * anj * anj
     w_nt = inv_m[i, 2] * ani * ati + inv_m[j, 2] * anj * atj
     w_tt = inv_m[i, 0] + inv_m[j, 0] + inv_m[i, 2] * ati * ati + inv_m[j, 2] * atj * atj

@@ -42,9 +42,10 @@ def solve_interactions(v, inv_m, contacts, n_contacts, bonds, tol, max_iter, imp
                        sums, criterion, v_sweep, floor2):
     """Solve one step's local problems in place; return (sweeps, relative change of the last).
 
-    v (n_rows, 3) enters as the free velocities and leaves as v⁺; contacts.r (ContactArrays)
-    and bonds.r (BondArrays, nscd.interactions) hold the warm-start impulses on entry and the
-    solution on exit; their order and start are the groups of ``blocks.group_interactions``.
+    v (n_rows, 3) enters as the free velocities and leaves as v⁺; the rows of contacts
+    (ContactArrays) and bonds (BondArrays, nscd.interactions), in sweep order, hold the
+    warm-start impulses on entry (row_r) and the solution on exit; their start arrays are the
+    groups of ``blocks.group_interactions``.
     sums (N_GROUPS, 2) and v_sweep (n_rows, 3) are scratch; criterion is IMPULSE or VELOCITY,
     floor2 the squared velocity floor ‖h g‖_M² of the latter. With implicit_bonds false the
     bonds' impulses (explicit forces) are applied once and not swept. The blocks are swept on
