@@ -30,10 +30,10 @@ from timing import Timer, timed_kernels
 
 ROOT = Path(__file__).resolve().parent.parent
 DEMO = Path(__file__).resolve().parent / "out" / "demo"
-KERNELS = ("detect_contacts", "assemble_contacts", "solve_interactions", "world_vertices",
-           "update_rotations", "update_positions", "contact_work", "advance_contacts",
-           "largest_motion", "remember_impulses", "group_interactions")
-BOND_KERNELS = ("assemble_bonds", "end_bonds", "bond_energies")
+KERNELS = ("detect_contacts", "assemble_contacts", "solve_interactions", "store_contact_impulses",
+           "world_vertices", "update_rotations", "update_positions", "contact_work",
+           "advance_contacts", "mark_moved", "remember_contacts", "group_interactions")
+BOND_KERNELS = ("assemble_bonds", "end_bonds", "bond_energies", "clear_broken")
 
 
 def demo_run() -> Path:
@@ -68,6 +68,7 @@ def main() -> None:
           timed_kernels(engine_module.bond_kernels, BOND_KERNELS) as bond_timers):
         start, cpu_start = time.perf_counter(), time.process_time()
         passes = engine.n_full_passes
+        partial = engine.n_partial_passes
         for _ in range(args.steps):
             stats = engine.step()
             sweeps += stats.iterations
@@ -82,7 +83,8 @@ def main() -> None:
     print(f"{ms * total:.2f} ms/step, {sweeps / args.steps:.1f} sweeps/step, "
           f"{1e9 * timers['solve_interactions'].total / max(updates, 1):.1f} ns/interaction "
           f"update, {engine.broad.n_rebuilds} broad-phase rebuilds, "
-          f"{engine.n_full_passes - passes} full narrow phases; CPU {ms * cpu:.2f} ms/step")
+          f"{engine.n_full_passes - passes} full and {engine.n_partial_passes - partial} partial "
+          f"narrow phases; CPU {ms * cpu:.2f} ms/step")
     for name, timer in sorted(timers.items(), key=lambda item: -item[1].total):
         print(f"  {name:<22} {ms * timer.total:8.3f} ms  {100 * timer.total / total:5.1f} %")
     rest = total - sum(t.total for t in timers.values())

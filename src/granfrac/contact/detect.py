@@ -3,6 +3,10 @@
 Each candidate pair ``p`` owns two slots ``2p`` and ``2p + 1`` that remember, from one step to the
 next, the feature id and the impulse of each of its contact points (Box2D's manifold ids). A new
 point whose feature id matches a remembered one starts from that impulse.
+
+The slots also keep each point's gap, normal and position, so that a narrow phase can be run for
+some pairs only (contact.persist): the pairs of the bodies marked for refresh are collided
+again, and the others take back their kept points from their slots.
 """
 
 from __future__ import annotations
@@ -53,20 +57,39 @@ def _collide(a, b, n_bodies, kind, q, radius_bound, vertex_offsets, world_vertic
     return collide_polygons(va, vb, alert, gap, normal, point, feature)
 
 
+@njit(cache=True, inline="always")
+def _kept(p, slot_feature, slot_gap, slot_normal, slot_point, gap, normal, point, feature):
+    """The kept points of pair p from its slots (a prefix of 2p, 2p + 1): their count."""
+    count = 0
+    for s in range(2 * p, 2 * p + 2):
+        if slot_feature[s] < 0:
+            break
+        gap[count] = slot_gap[s]
+        normal[count, 0] = slot_normal[s, 0]
+        normal[count, 1] = slot_normal[s, 1]
+        point[count, 0] = slot_point[s, 0]
+        point[count, 1] = slot_point[s, 1]
+        feature[count] = slot_feature[s]
+        count += 1
+    return count
+
+
 @njit(cache=True, parallel=True)
 def detect_contacts(pair_i, pair_j, n_pairs, n_bodies, kind, q, radius_bound, vertex_offsets,
-                    world_vertices, wall_normal, alert, mu_pp, mu_pw, slot_feature, slot_r,
-                    c_i, c_j, c_normal, c_point, c_gap, c_mu, c_feature, c_slot, c_r,
-                    pair_count):
+                    world_vertices, wall_normal, alert, mu_pp, mu_pw, refresh, slot_feature,
+                    slot_r, slot_gap, slot_normal, slot_point, c_i, c_j, c_normal, c_point,
+                    c_gap, c_mu, c_feature, c_slot, c_r, pair_count):
     """Fill the contact arrays from the candidate pairs; return the number of contacts.
 
-    slot_feature (2P,) int64 and slot_r (2P, 2) hold last step's feature ids and impulses per
-    slot (-1: empty). Outputs, fields of a ContactArrays record (nscd.interactions, capacity
-    >= 2 n_pairs; a parallel kernel takes arrays, not the record: Numba 0.68 loses some stores
-    of a parallel loop into a record's arrays): c_i, c_j rows; c_normal (C, 2) from i to j;
-    c_point (C, 2) world contact point; c_gap (C,) signed gap; c_mu friction coefficient;
-    c_feature, c_slot (C,) int64; c_r (C, 2) warm-start impulse (r_n, r_t). pair_count (P,)
-    int64 is scratch.
+    refresh (n_rows,) bool: the pairs of a marked row are collided, the others keep the points
+    in their slots (all marked: a full narrow phase). slot_feature (2P,) int64 and slot_r
+    (2P, 2) hold last step's feature ids and impulses per slot (-1: empty), slot_gap (2P,),
+    slot_normal and slot_point (2P, 2) their points (``remember_contacts``). Outputs, fields of
+    a ContactArrays record (nscd.interactions, capacity >= 2 n_pairs; a parallel kernel takes
+    arrays, not the record: Numba 0.68 loses some stores of a parallel loop into a record's
+    arrays): c_i, c_j rows; c_normal (C, 2) from i to j; c_point (C, 2) world contact point;
+    c_gap (C,) signed gap; c_mu friction coefficient; c_feature, c_slot (C,) int64; c_r (C, 2)
+    warm-start impulse (r_n, r_t). pair_count (P,) int64 is scratch.
 
     The pairs are independent, so their narrow phases run on all threads, each writing into its
     own pair's two slots 2p, 2p + 1 of the outputs; a serial pass then packs the contacts in pair
@@ -74,10 +97,16 @@ def detect_contacts(pair_i, pair_j, n_pairs, n_bodies, kind, q, radius_bound, ve
     """
     for p in prange(n_pairs):
         s = 2 * p
-        pair_count[p] = _collide(pair_i[p], pair_j[p], n_bodies, kind, q, radius_bound,
-                                 vertex_offsets, world_vertices, wall_normal, alert,
-                                 c_gap[s:s + 2], c_normal[s], c_point[s:s + 2],
-                                 c_feature[s:s + 2])
+        a = pair_i[p]
+        b = pair_j[p]
+        if refresh[a] or refresh[b]:
+            pair_count[p] = _collide(a, b, n_bodies, kind, q, radius_bound, vertex_offsets,
+                                     world_vertices, wall_normal, alert, c_gap[s:s + 2],
+                                     c_normal[s], c_point[s:s + 2], c_feature[s:s + 2])
+        else:
+            pair_count[p] = _kept(p, slot_feature, slot_gap, slot_normal, slot_point,
+                                  c_gap[s:s + 2], c_normal[s:s + 2], c_point[s:s + 2],
+                                  c_feature[s:s + 2])
     n_contacts = 0
     for p in range(n_pairs):
         a = pair_i[p]
@@ -110,8 +139,10 @@ def detect_contacts(pair_i, pair_j, n_pairs, n_bodies, kind, q, radius_bound, ve
 
 
 @njit(cache=True)
-def remember_impulses(n_pairs, n_contacts, contacts, slot_feature, slot_r):
-    """Store this step's feature ids and impulses in the pairs' slots for the next step."""
+def remember_contacts(n_pairs, n_contacts, contacts, slot_feature, slot_r, slot_gap,
+                      slot_normal, slot_point):
+    """Store this step's points in the pairs' slots for the next step: feature ids and impulses
+    (the warm start), gaps, normals and positions (the points a pair keeps)."""
     for s in range(2 * n_pairs):
         slot_feature[s] = -1
     for c in range(n_contacts):
@@ -119,6 +150,11 @@ def remember_impulses(n_pairs, n_contacts, contacts, slot_feature, slot_r):
         slot_feature[s] = contacts.feature[c]
         slot_r[s, 0] = contacts.r[c, 0]
         slot_r[s, 1] = contacts.r[c, 1]
+        slot_gap[s] = contacts.gap[c]
+        slot_normal[s, 0] = contacts.normal[c, 0]
+        slot_normal[s, 1] = contacts.normal[c, 1]
+        slot_point[s, 0] = contacts.point[c, 0]
+        slot_point[s, 1] = contacts.point[c, 1]
 
 
 @njit(cache=True)

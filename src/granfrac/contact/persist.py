@@ -1,8 +1,8 @@
 """Persistent contacts: the narrow phase's manifolds carried over the steps of slow motion.
 
 Under quasi-static loading a grain moves by about 1e-7 d a step, so the narrow phase finds the
-same features touching step after step. Between two full passes the engine keeps the contact
-points and moves them with the bodies instead (the manifold's features are kept):
+same features touching step after step. Between two narrow phases of a pair the engine keeps its
+contact points and moves them with the bodies instead (the manifold's features are kept):
 
 - the gap by the relative normal velocity of the two material points at the step's θ-mean
   velocity v̄ = θ v⁺ + (1 − θ) v⁻, g ← g + h ū_n: the very kinematics that the Signorini
@@ -12,11 +12,16 @@ points and moves them with the bodies instead (the manifold's features are kept)
   wall's normal does not turn).
 
 This is exact for a vertex on a face or a wall, and has second-order errors otherwise (a
-clipped point sliding along an inclined edge: the slide times the angle between the edges). A
-full pass comes back as soon as any grain or wall has moved, or any vertex has turned, by more
-than ``refresh_distance`` since the last one (``largest_motion``), when the broad phase is
-rebuilt, and whenever a stage asks for one; far below ``alert``, so that no pair the last pass
-left out can have come into touch.
+clipped point sliding along an inclined edge: the slide times the angle between the edges).
+
+Each body (grain or wall) remembers where it was at its last narrow phase. Once it has moved, or
+a vertex of it has turned, by more than half of ``refresh_distance`` since (``mark_moved``),
+the next step runs the narrow phase again for its pairs only; the other pairs keep their points.
+A pair is collided whenever one of its bodies is, so since its last narrow phase each of its
+bodies has moved by at most twice that half: ``refresh_distance``, as when every pair was
+collided at once. A full narrow phase runs when the broad phase is rebuilt and whenever a stage
+asks for one. ``refresh_distance`` is far below ``alert``, so that no pair the last pass left
+out can have come into touch.
 """
 
 from __future__ import annotations
@@ -59,15 +64,17 @@ def advance_contacts(n_contacts, c_order, row_ij, row_frame, row_lever, c_normal
 
 
 @njit(cache=True)
-def largest_motion(q, q_ref, radius_bound, n_bodies):
-    """Largest distance a point of a body can have moved since q_ref: |Δx| + |Δθ| r_bound for
-    a grain, |Δx| for a wall (rows from n_bodies on, which do not turn)."""
-    largest = 0.0
+def mark_moved(q, q_ref, radius_bound, n_bodies, distance, marked):
+    """Mark (n_rows,) bool the rows that have moved by more than ``distance`` since q_ref —
+    |Δx| + |Δθ| r_bound for a grain, |Δx| for a wall (rows from n_bodies on, which do not
+    turn) — and return how many."""
+    count = 0
     for b in range(q.shape[0]):
         dx = q[b, 0] - q_ref[b, 0]
         dy = q[b, 1] - q_ref[b, 1]
         moved = math.sqrt(dx * dx + dy * dy)
         if b < n_bodies:
             moved += abs(q[b, 2] - q_ref[b, 2]) * radius_bound[b]
-        largest = max(largest, moved)
-    return largest
+        marked[b] = moved > distance
+        count += marked[b]
+    return count

@@ -15,8 +15,8 @@ import numpy as np
 
 from granfrac.config import Config
 from granfrac.contact.broad import BroadPhase
-from granfrac.contact.detect import detect_contacts, remap_slots, remember_impulses
-from granfrac.contact.persist import advance_contacts, largest_motion
+from granfrac.contact.detect import detect_contacts, remap_slots, remember_contacts
+from granfrac.contact.persist import advance_contacts, mark_moved
 from granfrac.nscd import bonds as bond_kernels
 from granfrac.nscd.blocks import N_GROUPS, group_interactions, split_bodies
 from granfrac.nscd.contacts import assemble_contacts, store_contact_impulses
@@ -60,6 +60,9 @@ class StepParameters:
     gravity: tuple[float, float] = (0.0, 0.0)
     implicit_bonds: bool = True
     track_energy: bool = False
+    # Narrow phase again for the pairs of the rows that have moved only (contact.persist); off,
+    # for every pair once any row has moved by refresh_distance.
+    local_refresh: bool = True
 
 
 def step_parameters(config, **changes) -> StepParameters:
@@ -120,10 +123,14 @@ class Engine:
         self.v_start = np.zeros_like(self.v)
         self.v_sweep = np.zeros_like(self.v)
         self.v_mean = np.zeros_like(self.v)
-        # Coordinates at the last full narrow phase (contact.persist).
+        # Coordinates of each row at its last narrow phase, the rows whose pairs the next one
+        # collides, and when it is due (contact.persist).
         self.q_narrow = np.zeros_like(self.q)
+        self.refresh = np.ones(n_rows, dtype=np.bool_)
         self.full_pass_due = True
+        self.partial_pass_due = False
         self.n_full_passes = 0
+        self.n_partial_passes = 0
         self.rot = np.zeros((n_rows, 2))
         self.broad = BroadPhase(nb, n_rows, params.alert, params.margin)
         # Blocks of the two-thread sweep, fixed for the life of the engine (nscd.blocks).
@@ -142,6 +149,9 @@ class Engine:
         self.contacts = contact_arrays(cap)
         self.slot_feature = np.full(cap, -1, dtype=np.int64)
         self.slot_r = np.zeros((cap, 2))
+        self.slot_gap = np.zeros(cap)
+        self.slot_normal = np.zeros((cap, 2))
+        self.slot_point = np.zeros((cap, 2))
         self.n_contacts = 0
         self._pair_count = np.zeros(pair_capacity, dtype=np.int64)
         self._no_contact_skipped = np.zeros(cap, dtype=np.bool_)
@@ -180,8 +190,14 @@ class Engine:
     # -- the step -----------------------------------------------------------------------------
 
     def detect(self) -> int:
-        """Broad phase when the Verlet list may have gone stale, then the narrow phase: the
+        """Broad phase when the Verlet list may have gone stale, then the full narrow phase: the
         contact points within ``params.alert`` of the current positions; return their count."""
+        self.refresh[:] = True
+        return self._narrow_phase()
+
+    def _narrow_phase(self) -> int:
+        """The narrow phase of the pairs of the rows marked in ``refresh``, the other pairs
+        keeping the points in their slots (all of them after a broad-phase rebuild)."""
         p = self.params
         nb = self.n_bodies
         update_rotations(self.q, self.rot)
@@ -189,33 +205,60 @@ class Engine:
                        self.world_vertices)
         if self.broad.stale(self.q, self.wall_normal):
             self._rebuild_pairs()
+            self.refresh[:] = True
         c = self.contacts
         self.n_contacts = detect_contacts(
             self.broad.pair_i, self.broad.pair_j, self.broad.n_pairs, nb, self.kind, self.q,
             self.radius_bound, self.vertex_offsets, self.world_vertices, self.wall_normal,
-            p.alert, p.mu_pp, p.mu_pw, self.slot_feature, self.slot_r, c.i, c.j, c.normal,
-            c.point, c.gap, c.mu, c.feature, c.slot, c.r, self._pair_count)
+            p.alert, p.mu_pp, p.mu_pw, self.refresh, self.slot_feature, self.slot_r,
+            self.slot_gap, self.slot_normal, self.slot_point, c.i, c.j, c.normal, c.point,
+            c.gap, c.mu, c.feature, c.slot, c.r, self._pair_count)
         # Called from outside a step, it leaves the contacts unsorted: the next step detects.
         self.full_pass_due = True
         return self.n_contacts
+
+    def _remember_contacts(self) -> None:
+        remember_contacts(self.broad.n_pairs, self.n_contacts, self.contacts, self.slot_feature,
+                          self.slot_r, self.slot_gap, self.slot_normal, self.slot_point)
 
     def request_full_pass(self) -> None:
         """Make the next step run the full narrow phase, with the latest impulses in the pairs'
         warm-start slots (a checkpoint stores them)."""
         if not self.full_pass_due:
-            remember_impulses(self.broad.n_pairs, self.n_contacts, self.contacts,
-                              self.slot_feature, self.slot_r)
+            self._remember_contacts()
         self.full_pass_due = True
 
+    def _mark_moved(self) -> None:
+        """Mark the rows that have moved by more than half ``refresh_distance`` since their last
+        narrow phase: the next step collides their pairs again, the others keep their points,
+        which go to the slots for it (contact.persist). Without ``local_refresh``, every pair
+        once a row has moved by ``refresh_distance``."""
+        p = self.params
+        distance = 0.5 * p.refresh_distance if p.local_refresh else p.refresh_distance
+        if mark_moved(self.q, self.q_narrow, self.radius_bound, self.n_bodies, distance,
+                      self.refresh):
+            if not p.local_refresh:
+                self.refresh[:] = True
+            self._remember_contacts()
+            self.partial_pass_due = True
+
     def _step_contacts(self) -> int:
-        """The contacts of this step: the full narrow phase when it is due (contact.persist),
-        else those of the last step, moved with their bodies at its end."""
+        """The contacts of this step: the narrow phase when it is due, of every pair or of the
+        pairs of the rows that have moved (contact.persist); else those of the last step, moved
+        with their bodies at its end."""
         if self.full_pass_due or self.broad.stale(self.q, self.wall_normal):
-            nc = self.detect()
-            self._group_contacts()
-            self.q_narrow[:] = self.q
-            self.full_pass_due = self.params.refresh_distance <= 0.0
+            self.refresh[:] = True
+        elif not self.partial_pass_due:
+            return self.n_contacts
+        self._narrow_phase()
+        self._group_contacts()
+        np.copyto(self.q_narrow, self.q, where=self.refresh[:, None])
+        if self.refresh.all():
             self.n_full_passes += 1
+        else:
+            self.n_partial_passes += 1
+        self.full_pass_due = self.params.refresh_distance <= 0.0
+        self.partial_pass_due = False
         return self.n_contacts
 
     def step(self) -> StepStats:
@@ -290,10 +333,9 @@ class Engine:
         if not self.full_pass_due:
             advance_contacts(nc, c.order, c.row_ij, c.row_frame, c.row_lever, c.normal,
                              c.point, c.gap, self.v_mean, nb, h)
-            if largest_motion(self.q, self.q_narrow, self.radius_bound, nb) > p.refresh_distance:
-                self.request_full_pass()
+            self._mark_moved()
         else:
-            remember_impulses(self.broad.n_pairs, nc, c, self.slot_feature, self.slot_r)
+            self._remember_contacts()
         self.step_count += 1
         self.time += h
         min_gap = float(c.gap[:nc].min()) if nc else np.inf
@@ -341,6 +383,9 @@ class Engine:
         self._group_contacts()
         self.q_narrow[:] = state["q_narrow"]
         self.full_pass_due = bool(state["full_pass_due"])
+        self.partial_pass_due = False
+        if not self.full_pass_due:
+            self._mark_moved()  # what the step before the checkpoint marked
 
     def _rebuild_pairs(self) -> None:
         broad = self.broad

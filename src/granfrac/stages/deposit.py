@@ -37,6 +37,11 @@ PACK_OVERLAP_RELAXATION = 0.1
 # The pack's tolerances (DEPOSIT_TOL, compaction's) are of the impulse stop test, whatever the
 # config's solver.criterion (a load key): the same config packs the same grains either way.
 PACK_CRITERION = "impulse"
+# The pack's phases refresh all contacts at once (Engine.local_refresh off): they are fast (the
+# narrow phase runs at nearly every step anyway; refreshing pairs one by one saved 2% of the
+# demo's pack), and their packings, which a trajectory's bits decide, stay the ones that
+# docs/fidelity.md measured.
+PACK_LOCAL_REFRESH = False
 # The deposit only has to give a random dense heap, not accurate contact forces: its contacts
 # are solved to this tolerance at most, in this many sweeps at most (a falling heap of 5000
 # discs otherwise takes the full solver.max_iter every step).
@@ -105,7 +110,8 @@ def deposit_discs(radius: np.ndarray, grain_area: float, config: Config,
     g = config.deposit.gravity
     params = step_parameters(config, gravity=(0.0, -g), overlap_relaxation=PACK_OVERLAP_RELAXATION,
                              criterion=PACK_CRITERION, tol=max(config.solver.tol, DEPOSIT_TOL),
-                             max_iter=min(config.solver.max_iter, DEPOSIT_MAX_ITER))
+                             max_iter=min(config.solver.max_iter, DEPOSIT_MAX_ITER),
+                             local_refresh=PACK_LOCAL_REFRESH)
     engine = Engine(discs, walls, params)
     target = config.compaction.target_solid_fraction
     rest = REST_ENERGY * g * radius.size * float(np.mean(discs.mass))
