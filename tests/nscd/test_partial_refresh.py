@@ -35,16 +35,20 @@ def test_moved_pairs_are_collided_again_and_the_others_kept():
     partial narrow phase, its contacts are compared with a full one at the same coordinates:
     the pairs of the moved grains give the very same points, the others their kept points,
     off by less than the motion allowed between two narrow phases (refresh_distance) and with
-    a point wherever the full narrow phase finds one touching."""
+    a point wherever the full narrow phase finds one touching. Both ways of a partial pass are
+    taken: in place (every pair collided kept its number of points) and by packing the list
+    again (some did not)."""
     engine = compressed_lattice()
     thrown = np.arange(0, engine.n_bodies, 97)
     delta = engine.params.refresh_distance
     compared = 0
+    in_place = set()
     for step in range(80):
         if step % 10 == 0:
             engine.v[thrown, :2] = 5e-3  # 5e-4 d a step, above refresh_distance
         if engine.partial_pass_due and not engine.full_pass_due:
             partial, full = copy.deepcopy(engine), copy.deepcopy(engine)
+            in_place.add(copy.deepcopy(engine)._refresh_in_place())
             partial._step_contacts()  # what the step would start from
             full.detect()
             assert not partial.refresh.all() and partial.refresh[thrown].any()
@@ -60,5 +64,5 @@ def test_moved_pairs_are_collided_again_and_the_others_kept():
                         assert abs(a[0][0] - b[0][0]) < delta, (pair, a, b)
             compared += 1
         engine.step()
-    assert compared >= 10
+    assert compared >= 10 and in_place == {True, False}
     assert engine.n_partial_passes >= 10 and engine.n_full_passes < 10

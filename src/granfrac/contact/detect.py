@@ -4,9 +4,12 @@ Each candidate pair ``p`` owns two slots ``2p`` and ``2p + 1`` that remember, fr
 next, the feature id and the impulse of each of its contact points (Box2D's manifold ids). A new
 point whose feature id matches a remembered one starts from that impulse.
 
-The slots also keep each point's gap, normal and position, so that a narrow phase can be run for
-some pairs only (contact.persist): the pairs of the bodies marked for refresh are collided
-again, and the others take back their kept points from their slots.
+A narrow phase can also be run for some pairs only (contact.persist): the pairs of the bodies
+marked for refresh are collided again and the others keep their points. When every pair
+collided keeps its number of points (nearly always under slow loading), the new points are
+written over the old ones in place (``refresh_contacts``); otherwise the slots, which also keep
+each point's gap, normal and position, give the kept points back to a narrow phase that packs
+the list again (``detect_contacts`` with a refresh mask).
 """
 
 from __future__ import annotations
@@ -136,6 +139,72 @@ def detect_contacts(pair_i, pair_j, n_pairs, n_bodies, kind, q, radius_bound, ve
                     break
             n_contacts += 1
     return n_contacts
+
+
+@njit(cache=True)
+def index_pairs(n_contacts, c_slot, n_pairs, pair_first, pair_points):
+    """First contact and number of contacts (P,) of every pair: contacts are in pair order, the
+    k-th of pair p in slot 2p + k."""
+    for p in range(n_pairs):
+        pair_first[p] = 0
+        pair_points[p] = 0
+    for c in range(n_contacts - 1, -1, -1):
+        p = c_slot[c] // 2
+        pair_first[p] = c
+        pair_points[p] += 1
+
+
+@njit(cache=True, parallel=True)
+def refresh_contacts(pair_i, pair_j, n_pairs, n_bodies, kind, q, radius_bound, vertex_offsets,
+                     world_vertices, wall_normal, alert, refresh, pair_first, pair_points,
+                     fresh_gap, fresh_normal, fresh_point, fresh_feature, fresh_count,
+                     c_normal, c_point, c_gap, c_feature, c_r):
+    """Collide again the pairs of the rows marked in refresh (n_rows,) and write their points
+    over their contacts, in place, if every one of them keeps its number of points; return
+    whether it did (if not, no contact is changed).
+
+    pair_first, pair_points (P,) from ``index_pairs``; fresh_* (2P, ...) and fresh_count (P,)
+    are scratch; the outputs are fields of ContactArrays (nscd.interactions). A new point keeps
+    the impulse of the pair's old point with its feature id, else starts from zero.
+    """
+    for p in prange(n_pairs):
+        a = pair_i[p]
+        b = pair_j[p]
+        fresh_count[p] = pair_points[p]
+        if refresh[a] or refresh[b]:
+            s = 2 * p
+            fresh_count[p] = _collide(a, b, n_bodies, kind, q, radius_bound, vertex_offsets,
+                                      world_vertices, wall_normal, alert, fresh_gap[s:s + 2],
+                                      fresh_normal[s], fresh_point[s:s + 2],
+                                      fresh_feature[s:s + 2])
+    for p in range(n_pairs):
+        if fresh_count[p] != pair_points[p]:
+            return False
+    for p in prange(n_pairs):
+        n_points = pair_points[p]
+        if n_points == 0 or not (refresh[pair_i[p]] or refresh[pair_j[p]]):
+            continue
+        first = pair_first[p]
+        old_feature = (c_feature[first], c_feature[first + n_points - 1])
+        old_rn = (c_r[first, 0], c_r[first + n_points - 1, 0])
+        old_rt = (c_r[first, 1], c_r[first + n_points - 1, 1])
+        for k in range(n_points):
+            s = 2 * p + k
+            c = first + k
+            feature = fresh_feature[s]
+            c_normal[c, 0] = fresh_normal[2 * p, 0]
+            c_normal[c, 1] = fresh_normal[2 * p, 1]
+            c_point[c, 0] = fresh_point[s, 0]
+            c_point[c, 1] = fresh_point[s, 1]
+            c_gap[c] = fresh_gap[s]
+            c_feature[c] = feature
+            c_r[c, 0] = c_r[c, 1] = 0.0
+            for m in range(2):
+                if old_feature[m] == feature:
+                    c_r[c, 0] = old_rn[m]
+                    c_r[c, 1] = old_rt[m]
+                    break
+    return True
 
 
 @njit(cache=True)

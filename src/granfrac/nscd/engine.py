@@ -15,7 +15,8 @@ import numpy as np
 
 from granfrac.config import Config
 from granfrac.contact.broad import BroadPhase
-from granfrac.contact.detect import detect_contacts, remap_slots, remember_contacts
+from granfrac.contact.detect import (detect_contacts, index_pairs, refresh_contacts, remap_slots,
+                                     remember_contacts)
 from granfrac.contact.persist import advance_contacts, mark_moved
 from granfrac.nscd import bonds as bond_kernels
 from granfrac.nscd.blocks import N_GROUPS, group_interactions, split_bodies
@@ -152,6 +153,14 @@ class Engine:
         self.slot_gap = np.zeros(cap)
         self.slot_normal = np.zeros((cap, 2))
         self.slot_point = np.zeros((cap, 2))
+        # Each pair's contacts, and scratch for its fresh points (contact.detect).
+        self._pair_first = np.zeros(pair_capacity, dtype=np.int64)
+        self._pair_points = np.zeros(pair_capacity, dtype=np.int64)
+        self._fresh_gap = np.zeros(cap)
+        self._fresh_normal = np.zeros((cap, 2))
+        self._fresh_point = np.zeros((cap, 2))
+        self._fresh_feature = np.zeros(cap, dtype=np.int64)
+        self._fresh_count = np.zeros(pair_capacity, dtype=np.int64)
         self.n_contacts = 0
         self._pair_count = np.zeros(pair_capacity, dtype=np.int64)
         self._no_contact_skipped = np.zeros(cap, dtype=np.bool_)
@@ -230,28 +239,35 @@ class Engine:
 
     def _mark_moved(self) -> None:
         """Mark the rows that have moved by more than half ``refresh_distance`` since their last
-        narrow phase: the next step collides their pairs again, the others keep their points,
-        which go to the slots for it (contact.persist). Without ``local_refresh``, every pair
-        once a row has moved by ``refresh_distance``."""
+        narrow phase: the next step collides their pairs again, the others keep their points
+        (contact.persist). Without ``local_refresh``, every pair once a row has moved by
+        ``refresh_distance``."""
         p = self.params
         distance = 0.5 * p.refresh_distance if p.local_refresh else p.refresh_distance
         if mark_moved(self.q, self.q_narrow, self.radius_bound, self.n_bodies, distance,
                       self.refresh):
             if not p.local_refresh:
                 self.refresh[:] = True
-            self._remember_contacts()
             self.partial_pass_due = True
 
     def _step_contacts(self) -> int:
         """The contacts of this step: the narrow phase when it is due, of every pair or of the
         pairs of the rows that have moved (contact.persist); else those of the last step, moved
         with their bodies at its end."""
-        if self.full_pass_due or self.broad.stale(self.q, self.wall_normal):
+        kept = not self.full_pass_due
+        full = self.full_pass_due or self.broad.stale(self.q, self.wall_normal)
+        if full:
             self.refresh[:] = True
         elif not self.partial_pass_due:
             return self.n_contacts
-        self._narrow_phase()
-        self._group_contacts()
+        if full or not self._refresh_in_place():
+            if kept:
+                self._remember_contacts()  # the kept points and latest impulses, for the pass
+            self._narrow_phase()
+            self._group_contacts()
+            c = self.contacts
+            index_pairs(self.n_contacts, c.slot, self.broad.n_pairs, self._pair_first,
+                        self._pair_points)
         np.copyto(self.q_narrow, self.q, where=self.refresh[:, None])
         if self.refresh.all():
             self.n_full_passes += 1
@@ -260,6 +276,20 @@ class Engine:
         self.full_pass_due = self.params.refresh_distance <= 0.0
         self.partial_pass_due = False
         return self.n_contacts
+
+    def _refresh_in_place(self) -> bool:
+        """Collide the pairs of the marked rows again and write their points over the old ones,
+        if each pair keeps its number of points; return whether it did."""
+        p = self.params
+        world_vertices(self.q, self.rot, self.vertex_offsets, self.vertices, self.n_bodies,
+                       self.world_vertices)
+        c = self.contacts
+        return refresh_contacts(
+            self.broad.pair_i, self.broad.pair_j, self.broad.n_pairs, self.n_bodies, self.kind,
+            self.q, self.radius_bound, self.vertex_offsets, self.world_vertices,
+            self.wall_normal, p.alert, self.refresh, self._pair_first, self._pair_points,
+            self._fresh_gap, self._fresh_normal, self._fresh_point, self._fresh_feature,
+            self._fresh_count, c.normal, c.point, c.gap, c.feature, c.r)
 
     def step(self) -> StepStats:
         """One step; below PARALLEL_SWEEP_SIZE interactions (at the last step) on one thread
@@ -383,6 +413,8 @@ class Engine:
         self._group_contacts()
         self.q_narrow[:] = state["q_narrow"]
         self.full_pass_due = bool(state["full_pass_due"])
+        index_pairs(nc, self.contacts.slot, self.broad.n_pairs, self._pair_first,
+                    self._pair_points)
         self.partial_pass_due = False
         if not self.full_pass_due:
             self._mark_moved()  # what the step before the checkpoint marked
