@@ -32,7 +32,8 @@ ROOT = Path(__file__).resolve().parent.parent
 DEMO = Path(__file__).resolve().parent / "out" / "demo"
 KERNELS = ("detect_contacts", "assemble_contacts", "solve_interactions", "store_contact_impulses",
            "world_vertices", "update_rotations", "update_positions", "contact_work",
-           "advance_contacts", "mark_moved", "remember_contacts", "group_interactions")
+           "advance_contacts", "mark_moved", "refresh_contacts", "index_pairs",
+           "remember_contacts", "group_interactions")
 BOND_KERNELS = ("assemble_bonds", "end_bonds", "bond_energies", "clear_broken")
 
 

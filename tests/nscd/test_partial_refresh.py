@@ -26,8 +26,11 @@ def test_mark_moved_measures_translation_and_turn():
     moved[1, 2] = 1e-3  # a grain turned: a vertex 0.5 from its centre moves by 5e-4
     moved[2, 2] = 1.0  # a wall's row: its angle means nothing
     marked = np.zeros(3, dtype=np.bool_)
-    assert mark_moved(moved, q, np.array([0.5, 0.5]), 2, 1e-4, marked) == 2
+    assert mark_moved(moved, q, np.array([0.5, 0.5]), 2, 1e-4, 1e-4, marked) == 2
     assert marked.tolist() == [True, True, False]
+    # The batch: once one row has moved by the distance, every row beyond the batch's.
+    assert mark_moved(moved, q, np.array([0.5, 0.5]), 2, 3e-4, 1e-4, marked) == 2
+    assert mark_moved(moved, q, np.array([0.5, 0.5]), 2, 6e-4, 1e-4, marked) == 0
 
 
 def test_moved_pairs_are_collided_again_and_the_others_kept():

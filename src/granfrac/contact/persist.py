@@ -14,9 +14,10 @@ contact points and moves them with the bodies instead (the manifold's features a
 This is exact for a vertex on a face or a wall, and has second-order errors otherwise (a
 clipped point sliding along an inclined edge: the slide times the angle between the edges).
 
-Each body (grain or wall) remembers where it was at its last narrow phase. Once it has moved, or
+Each body (grain or wall) remembers where it was at its last narrow phase. Once one has moved, or
 a vertex of it has turned, by more than half of ``refresh_distance`` since (``mark_moved``),
-the next step runs the narrow phase again for its pairs only; the other pairs keep their points.
+the next step runs the narrow phase again for the pairs of every body that has moved by more
+than a quarter of it; the other pairs keep their points.
 A pair is collided whenever one of its bodies is, so since its last narrow phase each of its
 bodies has moved by at most twice that half: ``refresh_distance``, as when every pair was
 collided at once. A full narrow phase runs when the broad phase is rebuilt and whenever a stage
@@ -64,17 +65,22 @@ def advance_contacts(n_contacts, c_order, row_ij, row_frame, row_lever, c_normal
 
 
 @njit(cache=True)
-def mark_moved(q, q_ref, radius_bound, n_bodies, distance, marked):
-    """Mark (n_rows,) bool the rows that have moved by more than ``distance`` since q_ref —
-    |Δx| + |Δθ| r_bound for a grain, |Δx| for a wall (rows from n_bodies on, which do not
-    turn) — and return how many."""
+def mark_moved(q, q_ref, radius_bound, n_bodies, distance, batch, marked):
+    """Mark (n_rows,) bool the rows that have moved by more than ``batch`` (<= distance) since
+    q_ref — |Δx| + |Δθ| r_bound for a grain, |Δx| for a wall (rows from n_bodies on, which do
+    not turn) — and return how many if one has moved by more than ``distance``, else 0.
+    Refreshing the rows that are on their way with the one that arrived makes the narrow
+    phases rarer."""
     count = 0
+    triggered = False
     for b in range(q.shape[0]):
         dx = q[b, 0] - q_ref[b, 0]
         dy = q[b, 1] - q_ref[b, 1]
         moved = math.sqrt(dx * dx + dy * dy)
         if b < n_bodies:
             moved += abs(q[b, 2] - q_ref[b, 2]) * radius_bound[b]
-        marked[b] = moved > distance
+        marked[b] = moved > batch
         count += marked[b]
-    return count
+        if moved > distance:
+            triggered = True
+    return count if triggered else 0

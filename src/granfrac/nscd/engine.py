@@ -238,14 +238,14 @@ class Engine:
         self.full_pass_due = True
 
     def _mark_moved(self) -> None:
-        """Mark the rows that have moved by more than half ``refresh_distance`` since their last
-        narrow phase: the next step collides their pairs again, the others keep their points
-        (contact.persist). Without ``local_refresh``, every pair once a row has moved by
-        ``refresh_distance``."""
+        """Once a row has moved by more than half ``refresh_distance`` since its last narrow
+        phase, mark those that have moved by more than a quarter: the next step collides their
+        pairs again, the others keep their points (contact.persist). Without
+        ``local_refresh``, every pair once a row has moved by ``refresh_distance``."""
         p = self.params
         distance = 0.5 * p.refresh_distance if p.local_refresh else p.refresh_distance
         if mark_moved(self.q, self.q_narrow, self.radius_bound, self.n_bodies, distance,
-                      self.refresh):
+                      0.5 * distance, self.refresh):
             if not p.local_refresh:
                 self.refresh[:] = True
             self.partial_pass_due = True
