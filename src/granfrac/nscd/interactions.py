@@ -10,8 +10,8 @@ Each record has two parts. The interactions' own state is indexed by interaction
 contacts in pair order, cohesive interactions in the order of bonds.h5. What the sweep reads is
 copied by each step's assembly into *rows* in sweep order (``row_*``, indexed by the position
 ``k`` in the sweep, ``order[k]`` the interaction): the Gauss–Seidel passes then stream a few
-compact arrays from start to end instead of gathering a dozen, which made them 1.8 times
-faster on one thread on the paper's sample (docs/performance.md). The rows' impulses go back to ``r`` at the
+compact arrays from start to end instead of gathering a dozen, which made them 1.3–1.8 times
+faster on the paper's sample (docs/performance.md). The rows' impulses go back to ``r`` at the
 end of the step.
 """
 

@@ -1,0 +1,92 @@
+"""Time the Gauss–Seidel sweeps alone on one step's problem of a loaded sample.
+
+Loads the bonded sample of RUN_DIR and resumes its last checkpoint (as ``granfrac load
+--resume`` does), takes ``--warmup`` steps, catches the problem the solver gets at the next step,
+then solves it ``--repeat`` times from the same start with exactly ``--sweeps`` sweeps (tol 0)
+and prints the best time per sweep and per interaction update. Only ``load_scene``,
+``resume_state``, ``drive_walls`` and ``nscd.engine.solve_interactions`` are used, so the same
+script times an older engine (``PYTHONPATH=<worktree>/src``).
+
+    .venv/bin/python bench/sweep.py runs/paper [--sweeps 40] [--repeat 7] [--warmup 30]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+import granfrac.nscd.engine as engine_module
+from granfrac.progress import null_progress
+from granfrac.stages.labtests import drive_walls
+from granfrac.stages.load import Test, load_scene, resume_state
+
+
+def caught_problem(run_dir: Path, warmup: int) -> tuple:
+    """The arguments of the solver at the step after ``warmup`` steps from the checkpoint, with
+    copies of every array they hold."""
+    scene = load_scene(run_dir, null_progress)
+    engine = scene.engine
+    resume_state(run_dir / "load.h5", engine, Test(width=0.0, height=0.0, top0=0.0),
+                 scene.config.loading.snapshot_every)
+    drive_walls(engine, scene.config.loading.velocity)
+    for _ in range(warmup):
+        engine.step()
+    solve = engine_module.solve_interactions
+    caught = {}
+
+    def catch(*args):
+        caught["args"] = args
+        caught["copies"] = [_copy(a) for a in args]
+        return solve(*args)
+
+    engine_module.solve_interactions = catch
+    engine.step()
+    engine_module.solve_interactions = solve
+    return caught["args"], caught["copies"]
+
+
+def _copy(value):
+    if isinstance(value, np.ndarray):
+        return value.copy()
+    if isinstance(value, tuple):  # an interaction record
+        return type(value)(*(np.copy(field) for field in value))
+    return value
+
+
+def _restore(args, copies) -> None:
+    for arg, saved in zip(args, copies):
+        if isinstance(arg, np.ndarray):
+            arg[...] = saved
+        elif isinstance(arg, tuple):
+            for field, kept in zip(arg, saved):
+                field[...] = kept
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("run_dir", type=Path)
+    parser.add_argument("--sweeps", type=int, default=40)
+    parser.add_argument("--repeat", type=int, default=7)
+    parser.add_argument("--warmup", type=int, default=30)
+    args = parser.parse_args()
+    problem, copies = caught_problem(args.run_dir, args.warmup)
+    v, inv_m, contacts, n_contacts, bonds, _tol, _max_iter, *rest = problem
+    best = np.inf
+    for _ in range(args.repeat):
+        _restore(problem, copies)
+        start = time.perf_counter()
+        engine_module.solve_interactions(v, inv_m, contacts, n_contacts, bonds, 0.0, args.sweeps,
+                                         *rest)
+        best = min(best, time.perf_counter() - start)
+    n = n_contacts + bonds.i.shape[0]
+    per_sweep = best / args.sweeps
+    print(f"{n_contacts} contacts, {bonds.i.shape[0]} cohesive interactions: "
+          f"{1e3 * per_sweep:.3f} ms per sweep, {1e9 * per_sweep / n:.1f} ns per interaction "
+          f"update (best of {args.repeat})")
+
+
+if __name__ == "__main__":
+    main()
