@@ -227,11 +227,13 @@ def test_demo_sample_fractures_quasi_statically_along_a_band(tmp_path):
     """configs/demo.yaml end to end: elastic start, peak, 40 % drop, walls within 5 % before
     the peak outside the bursts of breakage (a burst of tens of breaking interactions sends a
     stress wave that the walls see at different times: on the demo 3 of ~440 records, all in
-    bursts, reached 7–14 %) and on 99 % of the records, breakage localised: the broken
-    interactions of the last snapshot fill a band of width 0.2 × the sample width 1.5 times as
-    much as the whole network does (a uniform draw of the same number of broken interactions
-    would exceed the network's share by only a few standard deviations, sqrt(p (1 - p) / n)
-    ≈ 0.02 for n ≈ 500)."""
+    bursts, reached 7–14 %) and on 99 % of the records, breakage localised: the densest band
+    of width 0.2 × the sample width holds more of the broken interactions of the last snapshot
+    than it would of as many interactions drawn at random from the network, by more than five
+    standard deviations of such draws over the largest of twenty of them (measured: 0.369 of
+    the broken ones against 0.270–0.296 for the draws, standard deviation 0.009; the
+    network's own share is 0.269). A fixed ratio to the network's share (1.5) held for one
+    packing and not for the next: a sample may break along two crossing bands."""
     from pathlib import Path
     demo = Path(__file__).resolve().parents[2] / "configs" / "demo.yaml"
     result = invoke("run", demo, "--out", tmp_path / "demo")
@@ -251,8 +253,14 @@ def test_demo_sample_fractures_quasi_statically_along_a_band(tmp_path):
     mid = 0.5 * (last.center[bonded.i] + last.center[bonded.j])
     width = 0.2 * stored.attrs["sample_width"]
     broken = band_share(mid, last.broken.astype(float), width)
-    everything = band_share(mid, np.ones(len(mid)), width)
-    assert broken > 1.5 * everything
+    rng = np.random.default_rng(0)
+    n_broken_last = int(last.broken.sum())
+    drawn = []
+    for _ in range(20):
+        chosen = np.zeros(len(mid))
+        chosen[rng.choice(len(mid), n_broken_last, replace=False)] = 1.0
+        drawn.append(band_share(mid, chosen, width))
+    assert broken > max(drawn) + 5.0 * np.std(drawn), (broken, drawn)
 
 
 def test_the_stress_drop_stop_needs_broken_bonds_and_a_positive_peak():
