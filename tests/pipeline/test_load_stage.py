@@ -233,7 +233,7 @@ def test_demo_sample_fractures_quasi_statically_along_a_band(tmp_path):
     standard deviations of such draws over the largest of twenty of them (measured: 0.369 of
     the broken ones against 0.270–0.296 for the draws, standard deviation 0.009; the
     network's own share is 0.269). A fixed ratio to the network's share (1.5) held for one
-    packing and not for the next: a sample may break along two crossing bands."""
+    packing and not for the next (1.37)."""
     from pathlib import Path
     demo = Path(__file__).resolve().parents[2] / "configs" / "demo.yaml"
     result = invoke("run", demo, "--out", tmp_path / "demo")
