@@ -181,10 +181,13 @@ class Engine:
         bond_kernels.clear_broken(b)
         self._n_grouped_broken = int(np.count_nonzero(b.broken))
 
-    def _group_contacts(self) -> None:
+    def _index_contacts(self) -> None:
+        """After the contact list changed: its sweep order and each pair's contacts."""
         c = self.contacts
         group_interactions(self.n_contacts, c.i, c.j, self.block, self._no_contact_skipped,
                            c.order, c.start)
+        index_pairs(self.n_contacts, c.slot, self.broad.n_pairs, self._pair_first,
+                    self._pair_points)
 
     # -- scene changes ------------------------------------------------------------------------
 
@@ -264,10 +267,7 @@ class Engine:
             if kept:
                 self._remember_contacts()  # the kept points and latest impulses, for the pass
             self._narrow_phase()
-            self._group_contacts()
-            c = self.contacts
-            index_pairs(self.n_contacts, c.slot, self.broad.n_pairs, self._pair_first,
-                        self._pair_points)
+            self._index_contacts()
         np.copyto(self.q_narrow, self.q, where=self.refresh[:, None])
         if self.refresh.all():
             self.n_full_passes += 1
@@ -410,11 +410,9 @@ class Engine:
         for name in self.KEPT_CONTACT_FIELDS:
             getattr(self.contacts, name)[:nc] = state[f"contact_{name}"]
         self.n_contacts = nc
-        self._group_contacts()
+        self._index_contacts()
         self.q_narrow[:] = state["q_narrow"]
         self.full_pass_due = bool(state["full_pass_due"])
-        index_pairs(nc, self.contacts.slot, self.broad.n_pairs, self._pair_first,
-                    self._pair_points)
         self.partial_pass_due = False
         if not self.full_pass_due:
             self._mark_moved()  # what the step before the checkpoint marked
