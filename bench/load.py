@@ -34,7 +34,8 @@ KERNELS = ("detect_contacts", "assemble_contacts", "solve_interactions", "store_
            "world_vertices", "update_rotations", "update_positions", "contact_work",
            "advance_contacts", "mark_moved", "refresh_contacts", "index_pairs",
            "remember_contacts", "group_interactions")
-BOND_KERNELS = ("assemble_bonds", "end_bonds", "bond_energies", "clear_broken")
+BOND_KERNELS = ("assemble_bonds", "explicit_bond_impulses", "end_bonds", "bond_energies",
+                "clear_broken")
 
 
 def demo_run() -> Path:

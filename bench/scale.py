@@ -4,7 +4,8 @@ Takes the pack.h5 of a run (default: the paper's sample, ``granfrac pack configs
 --out runs/paper``), writes tiled copies of it (bench/out/tiled_N/pack.h5: the blocks side by
 side and on top of each other in one box), then times each with ``bench/load.py`` in a process
 of its own (bond stage, the start of the compression test, kernel shares) and reads that
-process's peak resident memory.
+process's peak resident memory (``resources.peak_memory``: measured by a small launcher, not by
+this script, whose own memory a forked child would count).
 
     .venv/bin/python bench/scale.py [RUN_DIR] [--tiles 1x1 2x2 5x4] [--steps 100] [--warmup 100]
 """
@@ -12,13 +13,13 @@ process's peak resident memory.
 from __future__ import annotations
 
 import argparse
-import resource
-import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from granfrac import resources
 from granfrac.geometry.polygon import bodies_from_shapes
 from granfrac.io.pack import read_pack, write_pack
 from granfrac.state import box_walls
@@ -59,14 +60,14 @@ def main() -> None:
         n_x, n_y = (int(k) for k in spec.split("x"))
         out = HERE / "out" / f"tiled_{spec}"
         n = tile(args.run_dir, n_x, n_y, out)
-        before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-        done = subprocess.run([sys.executable, str(HERE / "load.py"), str(out), "--steps",
-                               str(args.steps), "--warmup", str(args.warmup)],
-                              capture_output=True, text=True, check=True)
-        peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-        print(f"== {spec}: {n} grains; peak resident memory "
-              f"{max(peak, before) / 2**20:.2f} GiB")
-        print(done.stdout.strip())
+        with tempfile.TemporaryDirectory() as folder:
+            log = Path(folder) / "load.log"
+            code, peak = resources.peak_memory(
+                [sys.executable, str(HERE / "load.py"), str(out), "--steps", str(args.steps),
+                 "--warmup", str(args.warmup)], log=log)
+            print(f"== {spec}: {n} grains; peak resident memory {peak / 2**30:.2f} GiB"
+                  f" (exit {code})")
+            print(log.read_text().strip())
 
 
 if __name__ == "__main__":

@@ -4,6 +4,7 @@ gives their impulses back; broken cohesive interactions leave the rows."""
 import numpy as np
 
 from granfrac.nscd.blocks import N_GROUPS
+from granfrac.nscd.bonds import assemble_bonds
 from test_threads import compressed_lattice
 
 
@@ -36,3 +37,32 @@ def test_broken_interactions_leave_the_rows():
     assert not broken[b.order[:intact]].any()
     assert not b.r[broken].any() and not b.energy[broken].any()
     assert np.abs(b.r[~broken]).max() > 0.0
+
+
+def assembled_rows(engine):
+    """The bond rows that assemble_bonds gives at the engine's present coordinates."""
+    b, p = engine.bond_arrays, engine.params
+    n = b.start[N_GROUPS]
+    ij, frame, law, r = (np.zeros_like(a) for a in (b.row_ij, b.row_frame, b.row_law, b.row_r))
+    assemble_bonds(n, b.order, b.i, b.j, b.point_i, b.point_j, engine.q, engine.rot, b.kn, b.kt,
+                   b.cn, b.ct, b.delta, b.r, engine.inv_m, p.dt, p.theta, ij, frame, law, r)
+    return n, ij[:n], frame[:n], law[:n], r[:n]
+
+
+def test_the_end_of_a_step_prepares_the_next_steps_bond_rows():
+    """end_bonds writes the next step's frames and laws: the very bits of an assembly at the
+    coordinates it leaves, while the grains move, and after interactions break."""
+    engine = compressed_lattice()
+    b = engine.bond_arrays
+    for step in range(12):
+        engine.step()
+        if step == 6:
+            b.broken[::5] = True  # they leave the rows: the next step groups and assembles
+        n, ij, frame, law, r = assembled_rows(engine)
+        intact = ~b.broken[b.order[:n]]
+        np.testing.assert_array_equal(b.row_ij[:n], ij)
+        np.testing.assert_array_equal(b.row_frame[:n][intact], frame[intact])
+        np.testing.assert_array_equal(b.row_law[:n][intact], law[intact])
+        np.testing.assert_array_equal(b.row_r[:n], r)
+    assert np.abs(engine.v[: engine.n_bodies]).max() > 0.0
+    assert n == engine.bonds.n - np.count_nonzero(b.broken)

@@ -38,53 +38,65 @@ def _world_point(q, rot, body, px, py):
 # of a parallel loop into a record's arrays.
 
 
+@njit(cache=True, inline="always")
+def _set_row(k, i, j, xi, yi, xj, yj, q, inv_m, a_n, a_t, hk_dn, hk_dt, row_frame, row_law):
+    """Row k's frame (nscd.local) for cohesion points (xi, yi) on i and (xj, yj) on j at
+    coordinates q, and the constants of its implicit law: (I + A W)⁻¹ row-major, A = (a_n, a_t)
+    and h K Δ = (hk_dn, hk_dt) (row_law (B, 8))."""
+    dx = xj - xi
+    dy = yj - yi
+    length = np.sqrt(dx * dx + dy * dy)
+    set_frame(row_frame, k, xi - q[i, 0], yi - q[i, 1], xj - q[j, 0], yj - q[j, 1],
+              dx / length, dy / length)
+    w_nn, w_nt, w_tt = frame_delassus(inv_m, i, j, row_frame, k)
+    m00 = 1.0 + a_n * w_nn
+    m01 = a_n * w_nt
+    m10 = a_t * w_nt
+    m11 = 1.0 + a_t * w_tt
+    det = m00 * m11 - m01 * m10
+    row_law[k, 0] = m11 / det
+    row_law[k, 1] = -m01 / det
+    row_law[k, 2] = -m10 / det
+    row_law[k, 3] = m00 / det
+    row_law[k, 4] = a_n
+    row_law[k, 5] = a_t
+    row_law[k, 6] = hk_dn
+    row_law[k, 7] = hk_dt
+
+
 @njit(cache=True, parallel=True)
 def assemble_bonds(n_intact, b_order, b_i, b_j, b_pi, b_pj, q, rot, b_kn, b_kt, b_cn, b_ct,
-                   b_delta, b_r, v, inv_m, h, theta, implicit, row_ij, row_frame, row_law,
-                   row_u0, row_r):
-    """The rows of the intact interactions at the start of a step, in sweep order: row k holds
-    interaction b_order[k], its bodies, its frame (nscd.local) at coordinates q (rot: (n_rows, 2)
-    cosines and sines of the angles), the constants of the implicit law (I + A W)⁻¹ row-major,
-    A and h K Δ (row_law (B, 8)), the start-of-step local velocity u⁻ and the impulse to start
-    from: the last step's (warm start) if implicit, else the explicit r = -h (K Δ + C u⁻)."""
+                   b_delta, b_r, inv_m, h, theta, row_ij, row_frame, row_law, row_r):
+    """The rows of the intact interactions, in sweep order: row k holds interaction
+    b_order[k], its bodies, its frame and law (``_set_row``) at coordinates q (rot: (n_rows, 2)
+    cosines and sines of the angles) and the impulse it last had (the warm start). end_bonds
+    writes the same frames and laws for the next step, so this runs only when the rows are
+    new (the first step, a new sweep order, a scene changed from outside)."""
     for k in prange(n_intact):
         b = b_order[k]
         i = b_i[b]
         j = b_j[b]
         xi, yi = _world_point(q, rot, i, b_pi[b, 0], b_pi[b, 1])
         xj, yj = _world_point(q, rot, j, b_pj[b, 0], b_pj[b, 1])
-        dx = xj - xi
-        dy = yj - yi
-        length = np.sqrt(dx * dx + dy * dy)
         row_ij[k, 0] = i
         row_ij[k, 1] = j
-        set_frame(row_frame, k, xi - q[i, 0], yi - q[i, 1], xj - q[j, 0], yj - q[j, 1],
-                  dx / length, dy / length)
-        w_nn, w_nt, w_tt = frame_delassus(inv_m, i, j, row_frame, k)
-        a_n = h * (h * theta * b_kn[b] + b_cn[b])
-        a_t = h * (h * theta * b_kt[b] + b_ct[b])
-        m00 = 1.0 + a_n * w_nn
-        m01 = a_n * w_nt
-        m10 = a_t * w_nt
-        m11 = 1.0 + a_t * w_tt
-        det = m00 * m11 - m01 * m10
-        row_law[k, 0] = m11 / det
-        row_law[k, 1] = -m01 / det
-        row_law[k, 2] = -m10 / det
-        row_law[k, 3] = m00 / det
-        row_law[k, 4] = a_n
-        row_law[k, 5] = a_t
-        row_law[k, 6] = h * b_kn[b] * b_delta[b, 0]
-        row_law[k, 7] = h * b_kt[b] * b_delta[b, 1]
-        un, ut = frame_velocity(v, i, j, row_frame, k)
-        row_u0[k, 0] = un
-        row_u0[k, 1] = ut
-        if implicit:
-            row_r[k, 0] = b_r[b, 0]
-            row_r[k, 1] = b_r[b, 1]
-        else:
-            row_r[k, 0] = -h * (b_kn[b] * b_delta[b, 0] + b_cn[b] * un)
-            row_r[k, 1] = -h * (b_kt[b] * b_delta[b, 1] + b_ct[b] * ut)
+        _set_row(k, i, j, xi, yi, xj, yj, q, inv_m, h * (h * theta * b_kn[b] + b_cn[b]),
+                 h * (h * theta * b_kt[b] + b_ct[b]), h * b_kn[b] * b_delta[b, 0],
+                 h * b_kt[b] * b_delta[b, 1], row_frame, row_law)
+        row_r[k, 0] = b_r[b, 0]
+        row_r[k, 1] = b_r[b, 1]
+
+
+@njit(cache=True, parallel=True)
+def explicit_bond_impulses(n_intact, b_order, b_kn, b_kt, b_cn, b_ct, b_delta, v, h, row_ij,
+                           row_frame, row_r):
+    """Explicit bonds: the impulses r = -h (K Δ + C u⁻) of the rows, from the start-of-step
+    velocities v, which the sweep then leaves as they are."""
+    for k in prange(n_intact):
+        b = b_order[k]
+        un, ut = frame_velocity(v, row_ij[k, 0], row_ij[k, 1], row_frame, k)
+        row_r[k, 0] = -h * (b_kn[b] * b_delta[b, 0] + b_cn[b] * un)
+        row_r[k, 1] = -h * (b_kt[b] * b_delta[b, 1] + b_ct[b] * ut)
 
 
 @njit(cache=True)
@@ -123,15 +135,20 @@ def apply_bond_impulses(bonds, v, inv_m):
 
 @njit(cache=True, parallel=True)
 def end_bonds(n_intact, b_order, b_pi, b_pj, b_l0, b_kn, b_kt, b_cn, b_ct, b_dn_max, b_dt_max,
-              b_delta, b_broken, b_r, q, rot, v, h, theta, implicit, row_ij, row_frame, row_u0,
-              row_r, b_energy, b_broke_now):
+              b_delta, b_broken, b_r, q, rot, v_start, v, inv_m, h, theta, implicit, row_ij,
+              row_frame, row_law, row_r, b_energy, b_broke_now):
     """End of step for every intact interaction (the rows of assemble_bonds): its impulse back
     to b_r, new Δ (Δ_n from the cohesion points at the new coordinates q, rot; Δ_t advanced by
-    h ū_t, u⁺ taken in the start-of-step frame as in the sweep) and the breakage test
-    (b_broke_now); and its energies in b_energy (B, 3): the elastic energy ½ kn Δn² + ½ kt Δt²
-    if it holds, that energy if it broke now, and the work of its damper over the step,
-    -h C u (u⁺ implicit, u⁻ explicit) against ū = θ u⁺ + (1 - θ) u⁻ (the energy it takes
-    out, nscd.energy). The rows of the interactions broken before are zeros (clear_broken).
+    h ū_t, u⁻ (v_start) and u⁺ (v) taken in the start-of-step frame as in the sweep) and the
+    breakage test (b_broke_now); and its energies in b_energy (B, 3): the elastic energy
+    ½ kn Δn² + ½ kt Δt² if it holds, that energy if it broke now, and the work of its damper
+    over the step, -h C u (u⁺ implicit, u⁻ explicit) against ū = θ u⁺ + (1 - θ) u⁻ (the energy
+    it takes out, nscd.energy). The rows of the interactions broken before are zeros
+    (clear_broken).
+
+    The cohesion points at the new coordinates are those of the next step's frames: the row of
+    an interaction that holds gets its next frame and law here (``_set_row``), the same numbers
+    that assemble_bonds would compute from them at the start of the next step.
     """
     for k in prange(n_intact):
         b = b_order[k]
@@ -141,7 +158,7 @@ def end_bonds(n_intact, b_order, b_pi, b_pj, b_l0, b_kn, b_kt, b_cn, b_ct, b_dn_
         b_r[b, 1] = row_r[k, 1]
         b_broke_now[b] = False
         un1, ut1 = frame_velocity(v, i, j, row_frame, k)
-        un0, ut0 = row_u0[k, 0], row_u0[k, 1]
+        un0, ut0 = frame_velocity(v_start, i, j, row_frame, k)
         un = un1 if implicit else un0
         ut = ut1 if implicit else ut0
         b_energy[b, 2] = h * (b_cn[b] * un * (theta * un1 + (1.0 - theta) * un0)
@@ -159,6 +176,9 @@ def end_bonds(n_intact, b_order, b_pi, b_pj, b_l0, b_kn, b_kt, b_cn, b_ct, b_dn_
         else:
             b_energy[b, 0] = energy
             b_energy[b, 1] = 0.0
+            _set_row(k, i, j, xi, yi, xj, yj, q, inv_m, h * (h * theta * b_kn[b] + b_cn[b]),
+                     h * (h * theta * b_kt[b] + b_ct[b]), h * b_kn[b] * b_delta[b, 0],
+                     h * b_kt[b] * b_delta[b, 1], row_frame, row_law)
 
 
 @njit(cache=True)

@@ -3,7 +3,9 @@
 The Engine owns the scene's arrays (grains then walls as rows of ``q``, ``v``, ``inv_m``; see
 ``granfrac.state``) and every per-step buffer, so a step allocates nothing once the buffers have
 grown to the scene. Physics parameters are plain attributes that a stage sets between steps
-(gravity, restitution, friction, wall velocities, walls removed).
+(gravity, restitution, friction, wall velocities, walls removed). The grains' coordinates and
+masses change only by the steps and by the methods that say so (``lock_rotations``,
+``restore_pairs``): the end of a step prepares the next one's cohesive rows from them.
 """
 
 from __future__ import annotations
@@ -169,6 +171,9 @@ class Engine:
         if self.bonds is None:
             self.bonds = no_bonds()
         self.bond_arrays = bond_arrays(self.bonds)
+        # The rows' frames and laws are the end of the last step's (nscd.bonds.end_bonds):
+        # false when the step must assemble them (new rows, coordinates or masses set outside).
+        self._bond_rows_ready = False
         self.n_broken = int(np.count_nonzero(self.bonds.broken))
         self._group_bonds()
         self._bond_energy = np.zeros(3)
@@ -179,6 +184,7 @@ class Engine:
         b = self.bond_arrays
         group_interactions(self.bonds.n, b.i, b.j, self.block, b.broken, b.order, b.start)
         bond_kernels.clear_broken(b)
+        self._bond_rows_ready = False
         self._n_grouped_broken = int(np.count_nonzero(b.broken))
 
     def _index_contacts(self) -> None:
@@ -198,6 +204,7 @@ class Engine:
         """Let the grains translate only: infinite inertia (their angles stay as they are)."""
         self.inv_m[: self.n_bodies, 2] = 0.0
         self.v[: self.n_bodies, 2] = 0.0
+        self._bond_rows_ready = False
 
     # -- the step -----------------------------------------------------------------------------
 
@@ -323,11 +330,15 @@ class Engine:
         if np.count_nonzero(b.broken) != self._n_grouped_broken:
             self._group_bonds()  # broken in the last step, or from outside (a checkpoint)
         n_intact = b.start[N_GROUPS]
-        if n_intact:
+        if n_intact and not self._bond_rows_ready:
             bond_kernels.assemble_bonds(n_intact, b.order, b.i, b.j, b.point_i, b.point_j,
                                         self.q, self.rot, b.kn, b.kt, b.cn, b.ct, b.delta, b.r,
-                                        self.v_start, self.inv_m, h, theta, p.implicit_bonds,
-                                        b.row_ij, b.row_frame, b.row_law, b.row_u0, b.row_r)
+                                        self.inv_m, h, theta, b.row_ij, b.row_frame,
+                                        b.row_law, b.row_r)
+        if n_intact and not p.implicit_bonds:
+            bond_kernels.explicit_bond_impulses(n_intact, b.order, b.kn, b.kt, b.cn, b.ct,
+                                                b.delta, self.v_start, h, b.row_ij,
+                                                b.row_frame, b.row_r)
         # Solve: free velocities, then the Gauss–Seidel sweeps from the warm start.
         free_velocities(self.v, nb, p.gravity[0], p.gravity[1], h)
         # The velocity criterion's floor ‖h g‖_M² (nscd.solver).
@@ -345,9 +356,10 @@ class Engine:
         if n_intact:
             bond_kernels.end_bonds(n_intact, b.order, b.point_i, b.point_j, b.l0, b.kn, b.kt,
                                    b.cn, b.ct, b.dn_max, b.dt_max, b.delta, b.broken, b.r,
-                                   self.q, self.rot, self.v, h, theta, p.implicit_bonds,
-                                   b.row_ij, b.row_frame, b.row_u0, b.row_r, b.energy,
-                                   b.broke_now)
+                                   self.q, self.rot, self.v_start, self.v, self.inv_m, h, theta,
+                                   p.implicit_bonds, b.row_ij, b.row_frame, b.row_law, b.row_r,
+                                   b.energy, b.broke_now)
+            self._bond_rows_ready = True
             n_broken_now = bond_kernels.bond_energies(b.energy, b.broke_now, self._bond_energy)
             self.n_broken += n_broken_now
             self.energy["elastic_energy"] = self._bond_energy[0]
@@ -374,7 +386,9 @@ class Engine:
                          n_broken_now=int(n_broken_now), min_gap=min_gap)
 
     def restore_pairs(self, pair_i, pair_j, pair_key, slot_feature, slot_r, q_ref) -> None:
-        """Put back a stored broad-phase list and warm-start slots (resuming a checkpoint)."""
+        """Put back a stored broad-phase list and warm-start slots (resuming a checkpoint, which
+        also sets the coordinates and the bonds' Δ: their rows are assembled again)."""
+        self._bond_rows_ready = False
         n = len(pair_i)
         broad = self.broad
         if n > broad.pair_i.shape[0]:

@@ -70,11 +70,11 @@ class BondArrays(NamedTuple):
     r: np.ndarray  # (B, 2) impulse of the step
     order: np.ndarray  # (B,) int64 intact interaction at each position of the sweep
     start: np.ndarray  # (N_GROUPS + 1,) int64; start[N_GROUPS] the number of intact ones
-    # Rows in sweep order, written by the assembly (nscd.bonds):
+    # Rows in sweep order, written by the assembly and, for the next step, by the end of the
+    # step (nscd.bonds):
     row_ij: np.ndarray  # (B, 2) int64 bodies i, j
     row_frame: np.ndarray  # (B, FRAME_SIZE) H at the start of the step (nscd.local)
     row_law: np.ndarray  # (B, 8) (I + A W)⁻¹ row-major, A = h (h θ K + C), h K Δ
-    row_u0: np.ndarray  # (B, 2) local velocity at the start of the step
     row_r: np.ndarray  # (B, 2) impulse, swept
 
 
@@ -107,5 +107,4 @@ def bond_arrays(bonds: BondSet) -> BondArrays:
         broken=bonds.broken, energy=np.zeros((n, 3)), broke_now=np.zeros(n, dtype=np.bool_),
         r=np.zeros((n, 2)), order=np.zeros(n, dtype=np.int64),
         start=np.zeros(N_GROUPS + 1, dtype=np.int64), row_ij=np.zeros((n, 2), dtype=np.int64),
-        row_frame=np.zeros((n, FRAME_SIZE)), row_law=np.zeros((n, 8)), row_u0=np.zeros((n, 2)),
-        row_r=np.zeros((n, 2)))
+        row_frame=np.zeros((n, FRAME_SIZE)), row_law=np.zeros((n, 8)), row_r=np.zeros((n, 2)))
