@@ -35,7 +35,7 @@ def test_broken_interactions_leave_the_rows():
     intact = b.start[N_GROUPS]
     assert intact == engine.bonds.n - broken.sum()
     assert not broken[b.order[:intact]].any()
-    assert not b.r[broken].any() and not b.energy[broken].any()
+    assert not b.r[broken].any()
     assert np.abs(b.r[~broken]).max() > 0.0
 
 

@@ -61,4 +61,5 @@ def test_whole_steps_give_the_same_bits_on_one_thread_or_two():
                                       getattr(two.contacts, name)[:nc], err_msg=name)
     np.testing.assert_array_equal(one.bond_arrays.r, two.bond_arrays.r)
     np.testing.assert_array_equal(one.bonds.delta, two.bonds.delta)
+    assert one.energy == two.energy and one.energy["elastic_energy"] > 0.0  # summed by slices
     assert np.abs(one.contacts.r[:nc, 0]).max() > 0.0  # the contacts did push

@@ -133,80 +133,83 @@ def apply_bond_impulses(bonds, v, inv_m):
                             k, bonds.row_r[k, 0], bonds.row_r[k, 1])
 
 
+# end_bonds sums the energies of a fixed number of slices of the rows, each in row order, and
+# bond_energies the slices in order: the same bits on one thread or two.
+ENERGY_SLICES = 64
+
+
 @njit(cache=True, parallel=True)
 def end_bonds(n_intact, b_order, b_pi, b_pj, b_l0, b_kn, b_kt, b_cn, b_ct, b_dn_max, b_dt_max,
               b_delta, b_broken, b_r, q, rot, v_start, v, inv_m, h, theta, implicit, row_ij,
-              row_frame, row_law, row_r, b_energy, b_broke_now):
+              row_frame, row_law, row_r, sums):
     """End of step for every intact interaction (the rows of assemble_bonds): its impulse back
     to b_r, new Δ (Δ_n from the cohesion points at the new coordinates q, rot; Δ_t advanced by
     h ū_t, u⁻ (v_start) and u⁺ (v) taken in the start-of-step frame as in the sweep) and the
-    breakage test (b_broke_now); and its energies in b_energy (B, 3): the elastic energy
-    ½ kn Δn² + ½ kt Δt² if it holds, that energy if it broke now, and the work of its damper
-    over the step, -h C u (u⁺ implicit, u⁻ explicit) against ū = θ u⁺ + (1 - θ) u⁻ (the energy
-    it takes out, nscd.energy). The rows of the interactions broken before are zeros
-    (clear_broken).
+    breakage test; and its energies, summed by slice of the rows into sums (ENERGY_SLICES, 4):
+    the elastic energy ½ kn Δn² + ½ kt Δt² of those that hold, that energy of those broken
+    now, the work of the dampers over the step, -h C u (u⁺ implicit, u⁻ explicit) against
+    ū = θ u⁺ + (1 - θ) u⁻ (the energy they take out, nscd.energy), and how many broke now.
 
     The cohesion points at the new coordinates are those of the next step's frames: the row of
     an interaction that holds gets its next frame and law here (``_set_row``), the same numbers
     that assemble_bonds would compute from them at the start of the next step.
     """
-    for k in prange(n_intact):
-        b = b_order[k]
-        i = row_ij[k, 0]
-        j = row_ij[k, 1]
-        b_r[b, 0] = row_r[k, 0]
-        b_r[b, 1] = row_r[k, 1]
-        b_broke_now[b] = False
-        un1, ut1 = frame_velocity(v, i, j, row_frame, k)
-        un0, ut0 = frame_velocity(v_start, i, j, row_frame, k)
-        un = un1 if implicit else un0
-        ut = ut1 if implicit else ut0
-        b_energy[b, 2] = h * (b_cn[b] * un * (theta * un1 + (1.0 - theta) * un0)
-                              + b_ct[b] * ut * (theta * ut1 + (1.0 - theta) * ut0))
-        xi, yi = _world_point(q, rot, i, b_pi[b, 0], b_pi[b, 1])
-        xj, yj = _world_point(q, rot, j, b_pj[b, 0], b_pj[b, 1])
-        b_delta[b, 1] += h * (theta * ut1 + (1.0 - theta) * ut0)
-        b_delta[b, 0] = np.sqrt((xj - xi) ** 2 + (yj - yi) ** 2) - b_l0[b]
-        energy = 0.5 * (b_kn[b] * b_delta[b, 0] ** 2 + b_kt[b] * b_delta[b, 1] ** 2)
-        if b_delta[b, 0] > b_dn_max[b] or abs(b_delta[b, 1]) > b_dt_max[b]:
-            b_broken[b] = True
-            b_broke_now[b] = True
-            b_energy[b, 0] = 0.0
-            b_energy[b, 1] = energy
-        else:
-            b_energy[b, 0] = energy
-            b_energy[b, 1] = 0.0
-            _set_row(k, i, j, xi, yi, xj, yj, q, inv_m, h * (h * theta * b_kn[b] + b_cn[b]),
-                     h * (h * theta * b_kt[b] + b_ct[b]), h * b_kn[b] * b_delta[b, 0],
-                     h * b_kt[b] * b_delta[b, 1], row_frame, row_law)
+    size = (n_intact + ENERGY_SLICES - 1) // ENERGY_SLICES
+    for s in prange(ENERGY_SLICES):
+        elastic = released = damped = 0.0
+        n_new = 0
+        for k in range(s * size, min(n_intact, (s + 1) * size)):
+            b = b_order[k]
+            i = row_ij[k, 0]
+            j = row_ij[k, 1]
+            b_r[b, 0] = row_r[k, 0]
+            b_r[b, 1] = row_r[k, 1]
+            un1, ut1 = frame_velocity(v, i, j, row_frame, k)
+            un0, ut0 = frame_velocity(v_start, i, j, row_frame, k)
+            un = un1 if implicit else un0
+            ut = ut1 if implicit else ut0
+            damped += h * (b_cn[b] * un * (theta * un1 + (1.0 - theta) * un0)
+                           + b_ct[b] * ut * (theta * ut1 + (1.0 - theta) * ut0))
+            xi, yi = _world_point(q, rot, i, b_pi[b, 0], b_pi[b, 1])
+            xj, yj = _world_point(q, rot, j, b_pj[b, 0], b_pj[b, 1])
+            b_delta[b, 1] += h * (theta * ut1 + (1.0 - theta) * ut0)
+            b_delta[b, 0] = np.sqrt((xj - xi) ** 2 + (yj - yi) ** 2) - b_l0[b]
+            energy = 0.5 * (b_kn[b] * b_delta[b, 0] ** 2 + b_kt[b] * b_delta[b, 1] ** 2)
+            if b_delta[b, 0] > b_dn_max[b] or abs(b_delta[b, 1]) > b_dt_max[b]:
+                b_broken[b] = True
+                released += energy
+                n_new += 1
+            else:
+                elastic += energy
+                _set_row(k, i, j, xi, yi, xj, yj, q, inv_m,
+                         h * (h * theta * b_kn[b] + b_cn[b]), h * (h * theta * b_kt[b] + b_ct[b]),
+                         h * b_kn[b] * b_delta[b, 0], h * b_kt[b] * b_delta[b, 1], row_frame,
+                         row_law)
+        sums[s, 0] = elastic
+        sums[s, 1] = released
+        sums[s, 2] = damped
+        sums[s, 3] = n_new
+
+
+@njit(cache=True)
+def bond_energies(sums, out):
+    """Add up the slices of end_bonds in order into out (3,): the elastic energy of the
+    intact interactions, the energy released by those broken now and the dampers' work;
+    return how many broke now."""
+    out[:] = 0.0
+    n_new = 0
+    for s in range(ENERGY_SLICES):
+        out[0] += sums[s, 0]
+        out[1] += sums[s, 1]
+        out[2] += sums[s, 2]
+        n_new += int(sums[s, 3])
+    return n_new
 
 
 @njit(cache=True)
 def clear_broken(bonds):
-    """Zero the impulse, the energies and the breakage flag of every broken interaction: they
-    leave the rows (blocks.group_interactions skips them), and bond_energies sums all."""
+    """Zero the impulse of every broken interaction: they leave the rows
+    (blocks.group_interactions skips them)."""
     for b in range(bonds.i.shape[0]):
         if bonds.broken[b]:
             bonds.r[b, 0] = bonds.r[b, 1] = 0.0
-            bonds.energy[b, 0] = bonds.energy[b, 1] = bonds.energy[b, 2] = 0.0
-            bonds.broke_now[b] = False
-
-
-@njit(cache=True)
-def bond_energies(b_energy, b_broke_now, out):
-    """Sum the step's energies of end_bonds in interaction order, so that one thread or two
-    give the same bits, into out (3,): the elastic energy of the intact interactions, the
-    energy released by those broken now and the dampers' work; return how many broke now."""
-    n_new = 0
-    elastic = 0.0
-    released = 0.0
-    damped = 0.0
-    for b in range(b_energy.shape[0]):
-        damped += b_energy[b, 2]
-        released += b_energy[b, 1]
-        elastic += b_energy[b, 0]
-        n_new += b_broke_now[b]
-    out[0] = elastic
-    out[1] = released
-    out[2] = damped
-    return n_new

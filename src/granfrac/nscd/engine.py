@@ -176,6 +176,7 @@ class Engine:
         self._bond_rows_ready = False
         self.n_broken = int(np.count_nonzero(self.bonds.broken))
         self._group_bonds()
+        self._bond_energy_slices = np.zeros((bond_kernels.ENERGY_SLICES, 4))
         self._bond_energy = np.zeros(3)
         self.energy = dict.fromkeys(ENERGY_TERMS, 0.0)
 
@@ -358,9 +359,10 @@ class Engine:
                                    b.cn, b.ct, b.dn_max, b.dt_max, b.delta, b.broken, b.r,
                                    self.q, self.rot, self.v_start, self.v, self.inv_m, h, theta,
                                    p.implicit_bonds, b.row_ij, b.row_frame, b.row_law, b.row_r,
-                                   b.energy, b.broke_now)
+                                   self._bond_energy_slices)
             self._bond_rows_ready = True
-            n_broken_now = bond_kernels.bond_energies(b.energy, b.broke_now, self._bond_energy)
+            n_broken_now = bond_kernels.bond_energies(self._bond_energy_slices,
+                                                      self._bond_energy)
             self.n_broken += n_broken_now
             self.energy["elastic_energy"] = self._bond_energy[0]
             self.energy["released_breakage"] += self._bond_energy[1]

@@ -65,8 +65,6 @@ class BondArrays(NamedTuple):
     dt_max: np.ndarray
     delta: np.ndarray  # (B, 2) displacement (Δn, Δt), the BondSet's own array
     broken: np.ndarray  # (B,) bool, the BondSet's own array
-    energy: np.ndarray  # (B, 3) the step's elastic, released and damped energy (nscd.bonds)
-    broke_now: np.ndarray  # (B,) bool, broken in this step
     r: np.ndarray  # (B, 2) impulse of the step
     order: np.ndarray  # (B,) int64 intact interaction at each position of the sweep
     start: np.ndarray  # (N_GROUPS + 1,) int64; start[N_GROUPS] the number of intact ones
@@ -104,7 +102,6 @@ def bond_arrays(bonds: BondSet) -> BondArrays:
         point_i=const(bonds.point_i, 2), point_j=const(bonds.point_j, 2), l0=const(bonds.l0),
         kn=const(bonds.kn), kt=const(bonds.kt), cn=const(bonds.cn), ct=const(bonds.ct),
         dn_max=const(bonds.dn_max), dt_max=const(bonds.dt_max), delta=bonds.delta,
-        broken=bonds.broken, energy=np.zeros((n, 3)), broke_now=np.zeros(n, dtype=np.bool_),
-        r=np.zeros((n, 2)), order=np.zeros(n, dtype=np.int64),
+        broken=bonds.broken, r=np.zeros((n, 2)), order=np.zeros(n, dtype=np.int64),
         start=np.zeros(N_GROUPS + 1, dtype=np.int64), row_ij=np.zeros((n, 2), dtype=np.int64),
         row_frame=np.zeros((n, FRAME_SIZE)), row_law=np.zeros((n, 8)), row_r=np.zeros((n, 2)))
