@@ -39,15 +39,20 @@ def _world_point(q, rot, body, px, py):
 
 
 @njit(cache=True, inline="always")
-def _set_row(k, i, j, xi, yi, xj, yj, q, inv_m, a_n, a_t, hk_dn, hk_dt, row_frame, row_law):
-    """Row k's frame (nscd.local) for cohesion points (xi, yi) on i and (xj, yj) on j at
-    coordinates q, and the constants of its implicit law: (I + A W)⁻¹ row-major, A = (a_n, a_t)
-    and h K Δ = (hk_dn, hk_dt) (row_law (B, 8))."""
+def _distance(xi, yi, xj, yj):
     dx = xj - xi
     dy = yj - yi
-    length = np.sqrt(dx * dx + dy * dy)
+    return np.sqrt(dx * dx + dy * dy)
+
+
+@njit(cache=True, inline="always")
+def _set_row(k, i, j, xi, yi, xj, yj, length, q, inv_m, a_n, a_t, hk_dn, hk_dt, row_frame,
+             row_law):
+    """Row k's frame (nscd.local) for cohesion points (xi, yi) on i and (xj, yj) on j, at
+    ``length`` from each other, at coordinates q, and the constants of its implicit law:
+    (I + A W)⁻¹ row-major, A = (a_n, a_t) and h K Δ = (hk_dn, hk_dt) (row_law (B, 8))."""
     set_frame(row_frame, k, xi - q[i, 0], yi - q[i, 1], xj - q[j, 0], yj - q[j, 1],
-              dx / length, dy / length)
+              (xj - xi) / length, (yj - yi) / length)
     w_nn, w_nt, w_tt = frame_delassus(inv_m, i, j, row_frame, k)
     m00 = 1.0 + a_n * w_nn
     m01 = a_n * w_nt
@@ -80,9 +85,9 @@ def assemble_bonds(n_intact, b_order, b_i, b_j, b_pi, b_pj, q, rot, b_kn, b_kt, 
         xj, yj = _world_point(q, rot, j, b_pj[b, 0], b_pj[b, 1])
         row_ij[k, 0] = i
         row_ij[k, 1] = j
-        _set_row(k, i, j, xi, yi, xj, yj, q, inv_m, h * (h * theta * b_kn[b] + b_cn[b]),
-                 h * (h * theta * b_kt[b] + b_ct[b]), h * b_kn[b] * b_delta[b, 0],
-                 h * b_kt[b] * b_delta[b, 1], row_frame, row_law)
+        _set_row(k, i, j, xi, yi, xj, yj, _distance(xi, yi, xj, yj), q, inv_m,
+                 h * (h * theta * b_kn[b] + b_cn[b]), h * (h * theta * b_kt[b] + b_ct[b]),
+                 h * b_kn[b] * b_delta[b, 0], h * b_kt[b] * b_delta[b, 1], row_frame, row_law)
         row_r[k, 0] = b_r[b, 0]
         row_r[k, 1] = b_r[b, 1]
 
@@ -172,8 +177,9 @@ def end_bonds(n_intact, b_order, b_pi, b_pj, b_l0, b_kn, b_kt, b_cn, b_ct, b_dn_
                            + b_ct[b] * ut * (theta * ut1 + (1.0 - theta) * ut0))
             xi, yi = _world_point(q, rot, i, b_pi[b, 0], b_pi[b, 1])
             xj, yj = _world_point(q, rot, j, b_pj[b, 0], b_pj[b, 1])
+            length = _distance(xi, yi, xj, yj)
             b_delta[b, 1] += h * (theta * ut1 + (1.0 - theta) * ut0)
-            b_delta[b, 0] = np.sqrt((xj - xi) ** 2 + (yj - yi) ** 2) - b_l0[b]
+            b_delta[b, 0] = length - b_l0[b]
             energy = 0.5 * (b_kn[b] * b_delta[b, 0] ** 2 + b_kt[b] * b_delta[b, 1] ** 2)
             if b_delta[b, 0] > b_dn_max[b] or abs(b_delta[b, 1]) > b_dt_max[b]:
                 b_broken[b] = True
@@ -181,7 +187,7 @@ def end_bonds(n_intact, b_order, b_pi, b_pj, b_l0, b_kn, b_kt, b_cn, b_ct, b_dn_
                 n_new += 1
             else:
                 elastic += energy
-                _set_row(k, i, j, xi, yi, xj, yj, q, inv_m,
+                _set_row(k, i, j, xi, yi, xj, yj, length, q, inv_m,
                          h * (h * theta * b_kn[b] + b_cn[b]), h * (h * theta * b_kt[b] + b_ct[b]),
                          h * b_kn[b] * b_delta[b, 0], h * b_kt[b] * b_delta[b, 1], row_frame,
                          row_law)
