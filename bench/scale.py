@@ -8,6 +8,11 @@ process's peak resident memory (``resources.peak_memory``: measured by a small l
 this script, whose own memory a forked child would count).
 
     .venv/bin/python bench/scale.py [RUN_DIR] [--tiles 1x1 2x2 5x4] [--steps 100] [--warmup 100]
+                                    [--set KEY=VALUE ...]
+
+``--set solver.max_iter=3`` caps the sweeps at the linear branch's count (2.8 a step on the
+paper's sample): the cost of such a step at each size, which the start of the test (70 sweeps
+a step) would otherwise hide; a measure of cost, not a physics run.
 """
 
 from __future__ import annotations
@@ -55,6 +60,8 @@ def main() -> None:
     parser.add_argument("--tiles", nargs="+", default=["1x1", "2x2", "5x4"])
     parser.add_argument("--steps", type=int, default=100)
     parser.add_argument("--warmup", type=int, default=100)
+    parser.add_argument("--set", dest="overrides", action="append", default=[],
+                        metavar="KEY=VALUE", help="passed on to bench/load.py")
     args = parser.parse_args()
     for spec in args.tiles:
         n_x, n_y = (int(k) for k in spec.split("x"))
@@ -64,7 +71,8 @@ def main() -> None:
             log = Path(folder) / "load.log"
             code, peak = resources.peak_memory(
                 [sys.executable, str(HERE / "load.py"), str(out), "--steps", str(args.steps),
-                 "--warmup", str(args.warmup)], log=log)
+                 "--warmup", str(args.warmup),
+                 *(f"--set={item}" for item in args.overrides)], log=log)
             print(f"== {spec}: {n} grains; peak resident memory {peak / 2**30:.2f} GiB"
                   f" (exit {code})")
             print(log.read_text().strip())

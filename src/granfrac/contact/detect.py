@@ -130,13 +130,9 @@ def detect_contacts(pair_i, pair_j, n_pairs, n_bodies, kind, q, radius_bound, ve
             c_mu[c] = mu_pw if a >= n_bodies else mu_pp
             c_feature[c] = feature
             c_slot[c] = src
-            c_r[c, 0] = 0.0
-            c_r[c, 1] = 0.0
-            for slot in range(2 * p, 2 * p + 2):
-                if slot_feature[slot] == feature:
-                    c_r[c, 0] = slot_r[slot, 0]
-                    c_r[c, 1] = slot_r[slot, 1]
-                    break
+            c_r[c, 0], c_r[c, 1] = _warm_start(
+                feature, slot_feature[2 * p], slot_feature[2 * p + 1],
+                slot_r[2 * p, 0], slot_r[2 * p, 1], slot_r[2 * p + 1, 0], slot_r[2 * p + 1, 1])
             n_contacts += 1
     return n_contacts
 
@@ -185,9 +181,9 @@ def refresh_contacts(pair_i, pair_j, n_pairs, n_bodies, kind, q, radius_bound, v
         if n_points == 0 or not (refresh[pair_i[p]] or refresh[pair_j[p]]):
             continue
         first = pair_first[p]
-        old_feature = (c_feature[first], c_feature[first + n_points - 1])
-        old_rn = (c_r[first, 0], c_r[first + n_points - 1, 0])
-        old_rt = (c_r[first, 1], c_r[first + n_points - 1, 1])
+        last = first + n_points - 1
+        feature_0, feature_1 = c_feature[first], c_feature[last]
+        rn_0, rt_0, rn_1, rt_1 = c_r[first, 0], c_r[first, 1], c_r[last, 0], c_r[last, 1]
         for k in range(n_points):
             s = 2 * p + k
             c = first + k
@@ -198,13 +194,20 @@ def refresh_contacts(pair_i, pair_j, n_pairs, n_bodies, kind, q, radius_bound, v
             c_point[c, 1] = fresh_point[s, 1]
             c_gap[c] = fresh_gap[s]
             c_feature[c] = feature
-            c_r[c, 0] = c_r[c, 1] = 0.0
-            for m in range(2):
-                if old_feature[m] == feature:
-                    c_r[c, 0] = old_rn[m]
-                    c_r[c, 1] = old_rt[m]
-                    break
+            c_r[c, 0], c_r[c, 1] = _warm_start(feature, feature_0, feature_1, rn_0, rt_0, rn_1,
+                                               rt_1)
     return True
+
+
+@njit(cache=True, inline="always")
+def _warm_start(feature, feature_0, feature_1, rn_0, rt_0, rn_1, rt_1):
+    """The impulse (r_n, r_t) that a new point of feature id ``feature`` starts from: that of
+    the pair's remembered point 0 or 1 with its id (-1: none), else zero."""
+    if feature == feature_0:
+        return rn_0, rt_0
+    if feature == feature_1:
+        return rn_1, rt_1
+    return 0.0, 0.0
 
 
 @njit(cache=True)

@@ -213,26 +213,28 @@ class Engine:
         """Broad phase when the Verlet list may have gone stale, then the full narrow phase: the
         contact points within ``params.alert`` of the current positions; return their count."""
         self.refresh[:] = True
-        return self._narrow_phase()
-
-    def _narrow_phase(self) -> int:
-        """The narrow phase of the pairs of the rows marked in ``refresh``, the other pairs
-        keeping the points in their slots (all of them after a broad-phase rebuild)."""
-        p = self.params
-        nb = self.n_bodies
-        update_rotations(self.q, self.rot)
-        world_vertices(self.q, self.rot, self.vertex_offsets, self.vertices, nb,
-                       self.world_vertices)
+        self._place_vertices()
         if self.broad.stale(self.q, self.wall_normal):
             self._rebuild_pairs()
-            self.refresh[:] = True
+        return self._narrow_phase()
+
+    def _place_vertices(self) -> None:
+        """The grains' vertices at their present coordinates, for a narrow phase."""
+        update_rotations(self.q, self.rot)
+        world_vertices(self.q, self.rot, self.vertex_offsets, self.vertices, self.n_bodies,
+                       self.world_vertices)
+
+    def _narrow_phase(self) -> int:
+        """The narrow phase of the candidate pairs of the rows marked in ``refresh`` (their
+        vertices placed), the other pairs keeping the points in their slots."""
+        p = self.params
         c = self.contacts
         self.n_contacts = detect_contacts(
-            self.broad.pair_i, self.broad.pair_j, self.broad.n_pairs, nb, self.kind, self.q,
-            self.radius_bound, self.vertex_offsets, self.world_vertices, self.wall_normal,
-            p.alert, p.mu_pp, p.mu_pw, self.refresh, self.slot_feature, self.slot_r,
-            self.slot_gap, self.slot_normal, self.slot_point, c.i, c.j, c.normal, c.point,
-            c.gap, c.mu, c.feature, c.slot, c.r, self._pair_count)
+            self.broad.pair_i, self.broad.pair_j, self.broad.n_pairs, self.n_bodies, self.kind,
+            self.q, self.radius_bound, self.vertex_offsets, self.world_vertices,
+            self.wall_normal, p.alert, p.mu_pp, p.mu_pw, self.refresh, self.slot_feature,
+            self.slot_r, self.slot_gap, self.slot_normal, self.slot_point, c.i, c.j, c.normal,
+            c.point, c.gap, c.mu, c.feature, c.slot, c.r, self._pair_count)
         # Called from outside a step, it leaves the contacts unsorted: the next step detects.
         self.full_pass_due = True
         return self.n_contacts
@@ -266,14 +268,18 @@ class Engine:
         pairs of the rows that have moved (contact.persist); else those of the last step, moved
         with their bodies at its end."""
         kept = not self.full_pass_due
-        full = self.full_pass_due or self.broad.stale(self.q, self.wall_normal)
+        stale = self.broad.stale(self.q, self.wall_normal)
+        full = self.full_pass_due or stale
         if full:
             self.refresh[:] = True
         elif not self.partial_pass_due:
             return self.n_contacts
+        self._place_vertices()
         if full or not self._refresh_in_place():
             if kept:
                 self._remember_contacts()  # the kept points and latest impulses, for the pass
+            if stale:
+                self._rebuild_pairs()  # after the slots took the kept points: it remaps them
             self._narrow_phase()
             self._index_contacts()
         np.copyto(self.q_narrow, self.q, where=self.refresh[:, None])
@@ -289,8 +295,6 @@ class Engine:
         """Collide the pairs of the marked rows again and write their points over the old ones,
         if each pair keeps its number of points; return whether it did."""
         p = self.params
-        world_vertices(self.q, self.rot, self.vertex_offsets, self.vertices, self.n_bodies,
-                       self.world_vertices)
         c = self.contacts
         return refresh_contacts(
             self.broad.pair_i, self.broad.pair_j, self.broad.n_pairs, self.n_bodies, self.kind,
@@ -434,6 +438,7 @@ class Engine:
             self._mark_moved()  # what the step before the checkpoint marked
 
     def _rebuild_pairs(self) -> None:
+        """A new Verlet list, the warm-start slots carried over to its pairs."""
         broad = self.broad
         old_key = broad.pair_key.copy()
         n_old = broad.n_pairs
