@@ -30,12 +30,11 @@ from timing import Timer, timed_kernels
 
 ROOT = Path(__file__).resolve().parent.parent
 DEMO = Path(__file__).resolve().parent / "out" / "demo"
-KERNELS = ("detect_contacts", "assemble_contacts", "solve_interactions", "store_contact_impulses",
-           "world_vertices", "update_rotations", "update_positions", "contact_work",
-           "advance_contacts", "mark_moved", "refresh_contacts", "index_pairs",
+KERNELS = ("detect_contacts", "assemble_contacts", "solve_interactions", "end_contacts",
+           "world_vertices", "update_rotations", "update_positions", "add_slices",
+           "mark_moved", "refresh_contacts", "index_pairs",
            "remember_contacts", "group_interactions")
-BOND_KERNELS = ("assemble_bonds", "explicit_bond_impulses", "end_bonds", "bond_energies",
-                "clear_broken")
+BOND_KERNELS = ("assemble_bonds", "explicit_bond_impulses", "end_bonds", "clear_broken")
 
 
 def demo_run() -> Path:

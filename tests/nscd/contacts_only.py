@@ -3,7 +3,6 @@
 import numpy as np
 
 from granfrac.nscd.blocks import N_GROUPS, group_interactions, split_bodies
-from granfrac.nscd.contacts import store_contact_impulses
 from granfrac.nscd.engine import no_bonds
 from granfrac.nscd.interactions import bond_arrays, contact_arrays
 from granfrac.nscd.local import FRAME_SIZE, frame_delassus, set_frame
@@ -41,5 +40,5 @@ def solve_contacts(p: dict, tol: float, max_iter: int, criterion: str = "impulse
     sweeps, _ = solve_interactions(v, p["inv_m"], contacts, nc, bond_arrays(no_bonds()), tol,
                                    max_iter, True, np.zeros((N_GROUPS, 2)), CRITERIA[criterion],
                                    np.zeros_like(v), 0.0)
-    store_contact_impulses(contacts, nc)
+    contacts.r[order[:nc]] = contacts.row_r[:nc]
     return v, contacts.r, sweeps

@@ -29,39 +29,35 @@ from __future__ import annotations
 
 import math
 
-from numba import njit, prange
+from numba import njit
 
 from granfrac.nscd.local import frame_velocity
 
 
-@njit(cache=True, parallel=True)
-def advance_contacts(n_contacts, c_order, row_ij, row_frame, row_lever, c_normal, c_point,
-                     c_gap, v_mean, n_bodies, h):
-    """Move every contact with its bodies over a step of length h: c_gap, c_point and c_normal
-    (fields of ContactArrays, nscd.interactions) of contact c_order[k] are updated in place
-    from row k of the step (its bodies, frame and lever arms at the step's start).
-
-    v_mean (n_rows, 3): θ-mean velocities of the step.
-    """
-    for k in prange(n_contacts):
-        c = c_order[k]
-        i = row_ij[k, 0]
-        j = row_ij[k, 1]
-        rix, riy, rjx, rjy = row_lever[k, 0], row_lever[k, 1], row_lever[k, 2], row_lever[k, 3]
-        un, _ = frame_velocity(v_mean, i, j, row_frame, k)
-        c_gap[c] += h * un
-        # Material point velocity v + ω perp(r) on each body, averaged.
-        px = v_mean[i, 0] - v_mean[i, 2] * riy + v_mean[j, 0] - v_mean[j, 2] * rjy
-        py = v_mean[i, 1] + v_mean[i, 2] * rix + v_mean[j, 1] + v_mean[j, 2] * rjx
-        c_point[c, 0] += 0.5 * h * px
-        c_point[c, 1] += 0.5 * h * py
-        if i < n_bodies:
-            nx, ny = c_normal[c, 0], c_normal[c, 1]
-            turn = 0.5 * h * (v_mean[i, 2] + v_mean[j, 2])
-            cos_t = math.cos(turn)
-            sin_t = math.sin(turn)
-            c_normal[c, 0] = cos_t * nx - sin_t * ny
-            c_normal[c, 1] = sin_t * nx + cos_t * ny
+@njit(cache=True, inline="always")
+def advance_contact(k, c, row_ij, row_frame, row_lever, c_normal, c_point, c_gap, v_mean,
+                    n_bodies, h):
+    """Move contact c with its bodies over a step of length h: c_gap, c_point and c_normal
+    (fields of ContactArrays, nscd.interactions) updated in place from row k of the step (its
+    bodies, frame and lever arms at the step's start). v_mean (n_rows, 3): θ-mean velocities
+    of the step."""
+    i = row_ij[k, 0]
+    j = row_ij[k, 1]
+    rix, riy, rjx, rjy = row_lever[k, 0], row_lever[k, 1], row_lever[k, 2], row_lever[k, 3]
+    un, _ = frame_velocity(v_mean, i, j, row_frame, k)
+    c_gap[c] += h * un
+    # Material point velocity v + ω perp(r) on each body, averaged.
+    px = v_mean[i, 0] - v_mean[i, 2] * riy + v_mean[j, 0] - v_mean[j, 2] * rjy
+    py = v_mean[i, 1] + v_mean[i, 2] * rix + v_mean[j, 1] + v_mean[j, 2] * rjx
+    c_point[c, 0] += 0.5 * h * px
+    c_point[c, 1] += 0.5 * h * py
+    if i < n_bodies:
+        nx, ny = c_normal[c, 0], c_normal[c, 1]
+        turn = 0.5 * h * (v_mean[i, 2] + v_mean[j, 2])
+        cos_t = math.cos(turn)
+        sin_t = math.sin(turn)
+        c_normal[c, 0] = cos_t * nx - sin_t * ny
+        c_normal[c, 1] = sin_t * nx + cos_t * ny
 
 
 @njit(cache=True)

@@ -23,6 +23,7 @@ import numpy as np
 from numba import njit, prange
 
 from granfrac.nscd.blocks import N_GROUPS
+from granfrac.nscd.energy import ENERGY_SLICES, slice_bounds
 from granfrac.nscd.local import apply_frame_impulse, frame_delassus, frame_velocity, set_frame
 
 
@@ -138,11 +139,6 @@ def apply_bond_impulses(bonds, v, inv_m):
                             k, bonds.row_r[k, 0], bonds.row_r[k, 1])
 
 
-# end_bonds sums the energies of a fixed number of slices of the rows, each in row order, and
-# bond_energies the slices in order: the same bits on one thread or two.
-ENERGY_SLICES = 64
-
-
 @njit(cache=True, parallel=True)
 def end_bonds(n_intact, b_order, b_pi, b_pj, b_l0, b_kn, b_kt, b_cn, b_ct, b_dn_max, b_dt_max,
               b_delta, b_broken, b_r, q, rot, v_start, v, inv_m, h, theta, implicit, row_ij,
@@ -150,7 +146,8 @@ def end_bonds(n_intact, b_order, b_pi, b_pj, b_l0, b_kn, b_kt, b_cn, b_ct, b_dn_
     """End of step for every intact interaction (the rows of assemble_bonds): its impulse back
     to b_r, new Δ (Δ_n from the cohesion points at the new coordinates q, rot; Δ_t advanced by
     h ū_t, u⁻ (v_start) and u⁺ (v) taken in the start-of-step frame as in the sweep) and the
-    breakage test; and its energies, summed by slice of the rows into sums (ENERGY_SLICES, 4):
+    breakage test; and its energies, summed by slice of the rows (nscd.energy) into sums
+    (ENERGY_SLICES, 4):
     the elastic energy ½ kn Δn² + ½ kt Δt² of those that hold, that energy of those broken
     now, the work of the dampers over the step, -h C u (u⁺ implicit, u⁻ explicit) against
     ū = θ u⁺ + (1 - θ) u⁻ (the energy they take out, nscd.energy), and how many broke now.
@@ -159,11 +156,11 @@ def end_bonds(n_intact, b_order, b_pi, b_pj, b_l0, b_kn, b_kt, b_cn, b_ct, b_dn_
     an interaction that holds gets its next frame and law here (``_set_row``), the same numbers
     that assemble_bonds would compute from them at the start of the next step.
     """
-    size = (n_intact + ENERGY_SLICES - 1) // ENERGY_SLICES
     for s in prange(ENERGY_SLICES):
         elastic = released = damped = 0.0
         n_new = 0
-        for k in range(s * size, min(n_intact, (s + 1) * size)):
+        first, last = slice_bounds(s, n_intact)
+        for k in range(first, last):
             b = b_order[k]
             i = row_ij[k, 0]
             j = row_ij[k, 1]
@@ -195,21 +192,6 @@ def end_bonds(n_intact, b_order, b_pi, b_pj, b_l0, b_kn, b_kt, b_cn, b_ct, b_dn_
         sums[s, 1] = released
         sums[s, 2] = damped
         sums[s, 3] = n_new
-
-
-@njit(cache=True)
-def bond_energies(sums, out):
-    """Add up the slices of end_bonds in order into out (3,): the elastic energy of the
-    intact interactions, the energy released by those broken now and the dampers' work;
-    return how many broke now."""
-    out[:] = 0.0
-    n_new = 0
-    for s in range(ENERGY_SLICES):
-        out[0] += sums[s, 0]
-        out[1] += sums[s, 1]
-        out[2] += sums[s, 2]
-        n_new += int(sums[s, 3])
-    return n_new
 
 
 @njit(cache=True)

@@ -27,6 +27,8 @@ from __future__ import annotations
 
 from numba import njit, prange
 
+from granfrac.contact.persist import advance_contact
+from granfrac.nscd.energy import ENERGY_SLICES, contact_work, slice_bounds
 from granfrac.nscd.local import apply_frame_impulse, frame_delassus, frame_velocity, set_frame
 
 # Column of a contact row's law that holds its Signorini bound.
@@ -147,10 +149,29 @@ def apply_contact_impulses(contacts, n_contacts, v, inv_m):
                             contacts.row_frame, k, r[k, 0], r[k, 1])
 
 
-@njit(cache=True)
-def store_contact_impulses(contacts, n_contacts):
-    """The solved impulses of the rows back to their contacts (contacts.r, in pair order)."""
-    for k in range(n_contacts):
-        c = contacts.order[k]
-        contacts.r[c, 0] = contacts.row_r[k, 0]
-        contacts.r[c, 1] = contacts.row_r[k, 1]
+@njit(cache=True, parallel=True)
+def end_contacts(n_contacts, c_order, row_ij, row_frame, row_lever, row_r, c_r, c_normal,
+                 c_point, c_gap, v_start, v, v_mean, theta, h, n_bodies, advance, sums):
+    """End of step for every contact (the rows of assemble_contacts): its solved impulse back to
+    c_r (in pair order); its work over the step (nscd.energy), summed by slice of the rows
+    into sums (ENERGY_SLICES, 3) as (D_friction, D_shocks, W_walls); and, if ``advance``, its
+    point moved with its bodies for the next step (contact.persist, v_mean the θ-mean
+    velocities). The other arrays are fields of ContactArrays (nscd.interactions)."""
+    for s in prange(ENERGY_SLICES):
+        friction = shocks = walls = 0.0
+        first, last = slice_bounds(s, n_contacts)
+        for k in range(first, last):
+            c = c_order[k]
+            c_r[c, 0] = row_r[k, 0]
+            c_r[c, 1] = row_r[k, 1]
+            d_friction, d_shocks, w_walls = contact_work(k, row_ij, row_frame, row_r, v_start,
+                                                         v, theta, n_bodies)
+            friction += d_friction
+            shocks += d_shocks
+            walls += w_walls
+            if advance:
+                advance_contact(k, c, row_ij, row_frame, row_lever, c_normal, c_point, c_gap,
+                                v_mean, n_bodies, h)
+        sums[s, 0] = friction
+        sums[s, 1] = shocks
+        sums[s, 2] = walls

@@ -20,25 +20,39 @@ from numba import njit
 from granfrac.nscd.local import frame_velocity
 
 
+# The kernels that sum a step's energies over their rows on two threads sum a fixed number of
+# slices of the rows, each in row order; add_slices then adds the slices in order: the same
+# bits on one thread or two.
+ENERGY_SLICES = 64
+
+
+@njit(cache=True, inline="always")
+def slice_bounds(s, n_rows):
+    """Rows [first, last) of slice s of n_rows."""
+    size = (n_rows + ENERGY_SLICES - 1) // ENERGY_SLICES
+    return s * size, min(n_rows, (s + 1) * size)
+
+
 @njit(cache=True)
-def contact_work(contacts, n_contacts, v_start, v_end, theta, n_bodies):
-    """(D_friction, D_shocks, W_walls) of the contacts (the rows of ContactArrays) over the
-    step just taken."""
-    friction = 0.0
-    shocks = 0.0
+def add_slices(sums, out):
+    """out[m] = Σ_s sums[s, m], the slices in order. sums (ENERGY_SLICES, M), out (M,)."""
+    out[:] = 0.0
+    for s in range(ENERGY_SLICES):
+        for m in range(out.shape[0]):
+            out[m] += sums[s, m]
+
+
+@njit(cache=True, inline="always")
+def contact_work(k, row_ij, row_frame, row_r, v_start, v_end, theta, n_bodies):
+    """(D_friction, D_shocks, W_walls) of contact row k over the step just taken."""
+    i = row_ij[k, 0]
+    j = row_ij[k, 1]
+    un1, ut1 = frame_velocity(v_end, i, j, row_frame, k)
+    un0, ut0 = frame_velocity(v_start, i, j, row_frame, k)
+    rn, rt = row_r[k, 0], row_r[k, 1]
     walls = 0.0
-    frame = contacts.row_frame
-    for k in range(n_contacts):
-        i = contacts.row_ij[k, 0]
-        j = contacts.row_ij[k, 1]
-        un1, ut1 = frame_velocity(v_end, i, j, frame, k)
-        un0, ut0 = frame_velocity(v_start, i, j, frame, k)
-        rn, rt = contacts.row_r[k, 0], contacts.row_r[k, 1]
-        shocks -= rn * (theta * un1 + (1.0 - theta) * un0)
-        friction -= rt * (theta * ut1 + (1.0 - theta) * ut0)
-        if i >= n_bodies:
-            nx, ny = frame[k, 0], frame[k, 1]
-            px = rn * nx - rt * ny
-            py = rn * ny + rt * nx
-            walls += px * v_end[i, 0] + py * v_end[i, 1]
-    return friction, shocks, walls
+    if i >= n_bodies:
+        nx, ny = row_frame[k, 0], row_frame[k, 1]
+        walls = (rn * nx - rt * ny) * v_end[i, 0] + (rn * ny + rt * nx) * v_end[i, 1]
+    return (-rt * (theta * ut1 + (1.0 - theta) * ut0), -rn * (theta * un1 + (1.0 - theta) * un0),
+            walls)

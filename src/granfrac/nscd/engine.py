@@ -19,11 +19,11 @@ from granfrac.config import Config
 from granfrac.contact.broad import BroadPhase
 from granfrac.contact.detect import (detect_contacts, index_pairs, refresh_contacts, remap_slots,
                                      remember_contacts)
-from granfrac.contact.persist import advance_contacts, mark_moved
+from granfrac.contact.persist import mark_moved
 from granfrac.nscd import bonds as bond_kernels
 from granfrac.nscd.blocks import N_GROUPS, group_interactions, split_bodies
-from granfrac.nscd.contacts import assemble_contacts, store_contact_impulses
-from granfrac.nscd.energy import contact_work
+from granfrac.nscd.contacts import assemble_contacts, end_contacts
+from granfrac.nscd.energy import ENERGY_SLICES, add_slices
 from granfrac.nscd.integrate import (free_velocities, kinetic_energy, update_positions,
                                      update_rotations, world_vertices)
 from granfrac.nscd.interactions import bond_arrays, contact_arrays
@@ -176,8 +176,10 @@ class Engine:
         self._bond_rows_ready = False
         self.n_broken = int(np.count_nonzero(self.bonds.broken))
         self._group_bonds()
-        self._bond_energy_slices = np.zeros((bond_kernels.ENERGY_SLICES, 4))
-        self._bond_energy = np.zeros(3)
+        self._bond_energy_slices = np.zeros((ENERGY_SLICES, 4))
+        self._bond_energy = np.zeros(4)
+        self._contact_work_slices = np.zeros((ENERGY_SLICES, 3))
+        self._contact_work = np.zeros(3)
         self.energy = dict.fromkeys(ENERGY_TERMS, 0.0)
 
     def _group_bonds(self) -> None:
@@ -352,7 +354,6 @@ class Engine:
                                                   p.max_iter, p.implicit_bonds,
                                                   self.group_sums, CRITERIA[p.criterion],
                                                   self.v_sweep, gravity_floor2)
-        store_contact_impulses(c, nc)
         # Integrate: θ-method positions (walls move with their prescribed velocity).
         update_positions(self.q, self.v_start, self.v, h, theta, self.v_mean)
         update_rotations(self.q, self.rot)
@@ -365,22 +366,25 @@ class Engine:
                                    p.implicit_bonds, b.row_ij, b.row_frame, b.row_law, b.row_r,
                                    self._bond_energy_slices)
             self._bond_rows_ready = True
-            n_broken_now = bond_kernels.bond_energies(self._bond_energy_slices,
-                                                      self._bond_energy)
+            add_slices(self._bond_energy_slices, self._bond_energy)
+            n_broken_now = int(self._bond_energy[3])
             self.n_broken += n_broken_now
             self.energy["elastic_energy"] = self._bond_energy[0]
             self.energy["released_breakage"] += self._bond_energy[1]
             if p.track_energy:
                 self.energy["dissipated_damping"] += self._bond_energy[2]
+        # Contacts: impulses back in pair order, their work, and (unless a full pass is due
+        # next) their points moved with their bodies.
+        advance = not self.full_pass_due
+        end_contacts(nc, c.order, c.row_ij, c.row_frame, c.row_lever, c.row_r, c.r, c.normal,
+                     c.point, c.gap, self.v_start, self.v, self.v_mean, theta, h, nb, advance,
+                     self._contact_work_slices)
         if p.track_energy:
-            friction, shocks, walls = contact_work(c, nc, self.v_start, self.v, theta, nb)
-            self.energy["dissipated_friction"] += friction
-            self.energy["dissipated_shocks"] += shocks
-            self.energy["work_walls"] += walls
-        # Persist: move the contacts with their bodies unless a full pass is due next.
-        if not self.full_pass_due:
-            advance_contacts(nc, c.order, c.row_ij, c.row_frame, c.row_lever, c.normal,
-                             c.point, c.gap, self.v_mean, nb, h)
+            add_slices(self._contact_work_slices, self._contact_work)
+            self.energy["dissipated_friction"] += self._contact_work[0]
+            self.energy["dissipated_shocks"] += self._contact_work[1]
+            self.energy["work_walls"] += self._contact_work[2]
+        if advance:
             self._mark_moved()
         else:
             self._remember_contacts()
