@@ -4,7 +4,7 @@ gives their impulses back; broken cohesive interactions leave the rows."""
 import numpy as np
 
 from granfrac.nscd.blocks import N_GROUPS
-from granfrac.nscd.bonds import assemble_bonds
+from granfrac.nscd.bonds import DT_MAX, L0, PI_X, PJ_X, assemble_bonds
 from test_threads import compressed_lattice
 
 
@@ -23,6 +23,10 @@ def test_rows_hold_the_interactions_in_sweep_order():
     assert b.start[N_GROUPS] == n
     np.testing.assert_array_equal(b.r[b.order], b.row_r[:n])
     np.testing.assert_array_equal(b.row_ij[:n], np.column_stack([b.i[b.order], b.j[b.order]]))
+    constants = np.column_stack([b.point_i, b.point_j, b.l0, b.kn, b.kt, b.cn, b.ct, b.dn_max,
+                                 b.dt_max])
+    np.testing.assert_array_equal(b.row_const[:n], constants[b.order])
+    assert (PI_X, PJ_X, L0, DT_MAX) == (0, 2, 4, 10)  # the columns' order above
 
 
 def test_broken_interactions_leave_the_rows():
@@ -43,10 +47,10 @@ def assembled_rows(engine):
     """The bond rows that assemble_bonds gives at the engine's present coordinates."""
     b, p = engine.bond_arrays, engine.params
     n = b.start[N_GROUPS]
-    ij, frame, law, r = (np.zeros_like(a) for a in (b.row_ij, b.row_frame, b.row_law, b.row_r))
-    assemble_bonds(n, b.order, b.i, b.j, b.point_i, b.point_j, engine.q, engine.rot, b.kn, b.kt,
-                   b.cn, b.ct, b.delta, b.r, engine.inv_m, p.dt, p.theta, ij, frame, law, r)
-    return n, ij[:n], frame[:n], law[:n], r[:n]
+    frame, law, r = (np.zeros_like(a) for a in (b.row_frame, b.row_law, b.row_r))
+    assemble_bonds(n, b.order, b.delta, b.r, engine.q, engine.rot, engine.inv_m, p.dt, p.theta,
+                   b.row_ij, b.row_const, frame, law, r)
+    return n, frame[:n], law[:n], r[:n]
 
 
 def test_the_end_of_a_step_prepares_the_next_steps_bond_rows():
@@ -58,9 +62,8 @@ def test_the_end_of_a_step_prepares_the_next_steps_bond_rows():
         engine.step()
         if step == 6:
             b.broken[::5] = True  # they leave the rows: the next step groups and assembles
-        n, ij, frame, law, r = assembled_rows(engine)
+        n, frame, law, r = assembled_rows(engine)
         intact = ~b.broken[b.order[:n]]
-        np.testing.assert_array_equal(b.row_ij[:n], ij)
         np.testing.assert_array_equal(b.row_frame[:n][intact], frame[intact])
         np.testing.assert_array_equal(b.row_law[:n][intact], law[intact])
         np.testing.assert_array_equal(b.row_r[:n], r)

@@ -26,6 +26,11 @@ from granfrac.nscd.blocks import N_GROUPS
 from granfrac.nscd.energy import ENERGY_SLICES, slice_bounds
 from granfrac.nscd.local import apply_frame_impulse, frame_delassus, frame_velocity, set_frame
 
+# Columns of an interaction's constants in sweep order (BondArrays.row_const): its cohesion
+# points in the frames of i and j, rest length, stiffnesses, damping and breakage thresholds.
+PI_X, PI_Y, PJ_X, PJ_Y, L0, KN, KT, CN, CT, DN_MAX, DT_MAX = range(11)
+CONST_SIZE = 11
+
 
 @njit(cache=True, inline="always")
 def _world_point(q, rot, body, px, py):
@@ -70,39 +75,74 @@ def _set_row(k, i, j, xi, yi, xj, yj, length, q, inv_m, a_n, a_t, hk_dn, hk_dt, 
     row_law[k, 7] = hk_dt
 
 
+@njit(cache=True)
+def order_constants(bonds):
+    """Copy the bodies and constants of the intact interactions into sweep order (row_ij,
+    row_const of BondArrays), after a new grouping: the kernels of the step then read them
+    as one stream instead of gathering a dozen arrays."""
+    const = bonds.row_const
+    for k in range(bonds.start[N_GROUPS]):
+        b = bonds.order[k]
+        bonds.row_ij[k, 0] = bonds.i[b]
+        bonds.row_ij[k, 1] = bonds.j[b]
+        const[k, PI_X] = bonds.point_i[b, 0]
+        const[k, PI_Y] = bonds.point_i[b, 1]
+        const[k, PJ_X] = bonds.point_j[b, 0]
+        const[k, PJ_Y] = bonds.point_j[b, 1]
+        const[k, L0] = bonds.l0[b]
+        const[k, KN] = bonds.kn[b]
+        const[k, KT] = bonds.kt[b]
+        const[k, CN] = bonds.cn[b]
+        const[k, CT] = bonds.ct[b]
+        const[k, DN_MAX] = bonds.dn_max[b]
+        const[k, DT_MAX] = bonds.dt_max[b]
+
+
+@njit(cache=True, inline="always")
+def _cohesion_points(k, row_ij, const, q, rot):
+    """World positions (xi, yi, xj, yj) of the cohesion points of row k."""
+    xi, yi = _world_point(q, rot, row_ij[k, 0], const[k, PI_X], const[k, PI_Y])
+    xj, yj = _world_point(q, rot, row_ij[k, 1], const[k, PJ_X], const[k, PJ_Y])
+    return xi, yi, xj, yj
+
+
+@njit(cache=True, inline="always")
+def _set_law_row(k, const, xi, yi, xj, yj, length, q, inv_m, h, theta, dn, dt, row_ij,
+                 row_frame, row_law):
+    """``_set_row`` with A = h (h θ K + C) and h K Δ from row k's constants and Δ = (dn, dt)."""
+    _set_row(k, row_ij[k, 0], row_ij[k, 1], xi, yi, xj, yj, length, q, inv_m,
+             h * (h * theta * const[k, KN] + const[k, CN]),
+             h * (h * theta * const[k, KT] + const[k, CT]), h * const[k, KN] * dn,
+             h * const[k, KT] * dt, row_frame, row_law)
+
+
 @njit(cache=True, parallel=True)
-def assemble_bonds(n_intact, b_order, b_i, b_j, b_pi, b_pj, q, rot, b_kn, b_kt, b_cn, b_ct,
-                   b_delta, b_r, inv_m, h, theta, row_ij, row_frame, row_law, row_r):
-    """The rows of the intact interactions, in sweep order: row k holds interaction
-    b_order[k], its bodies, its frame and law (``_set_row``) at coordinates q (rot: (n_rows, 2)
-    cosines and sines of the angles) and the impulse it last had (the warm start). end_bonds
-    writes the same frames and laws for the next step, so this runs only when the rows are
-    new (the first step, a new sweep order, a scene changed from outside)."""
+def assemble_bonds(n_intact, b_order, b_delta, b_r, q, rot, inv_m, h, theta, row_ij, row_const,
+                   row_frame, row_law, row_r):
+    """The rows of the intact interactions, in sweep order (order_constants): row k, for
+    interaction b_order[k], gets its frame and law (``_set_row``) at coordinates q (rot:
+    (n_rows, 2) cosines and sines of the angles) and the impulse it last had (the warm start).
+    end_bonds writes the same frames and laws for the next step, so this runs only when the
+    rows are new (the first step, a new sweep order, a scene changed from outside)."""
     for k in prange(n_intact):
         b = b_order[k]
-        i = b_i[b]
-        j = b_j[b]
-        xi, yi = _world_point(q, rot, i, b_pi[b, 0], b_pi[b, 1])
-        xj, yj = _world_point(q, rot, j, b_pj[b, 0], b_pj[b, 1])
-        row_ij[k, 0] = i
-        row_ij[k, 1] = j
-        _set_row(k, i, j, xi, yi, xj, yj, _distance(xi, yi, xj, yj), q, inv_m,
-                 h * (h * theta * b_kn[b] + b_cn[b]), h * (h * theta * b_kt[b] + b_ct[b]),
-                 h * b_kn[b] * b_delta[b, 0], h * b_kt[b] * b_delta[b, 1], row_frame, row_law)
+        xi, yi, xj, yj = _cohesion_points(k, row_ij, row_const, q, rot)
+        _set_law_row(k, row_const, xi, yi, xj, yj, _distance(xi, yi, xj, yj), q, inv_m, h,
+                     theta, b_delta[b, 0], b_delta[b, 1], row_ij, row_frame, row_law)
         row_r[k, 0] = b_r[b, 0]
         row_r[k, 1] = b_r[b, 1]
 
 
 @njit(cache=True, parallel=True)
-def explicit_bond_impulses(n_intact, b_order, b_kn, b_kt, b_cn, b_ct, b_delta, v, h, row_ij,
-                           row_frame, row_r):
+def explicit_bond_impulses(n_intact, b_order, b_delta, v, h, row_ij, row_const, row_frame,
+                           row_r):
     """Explicit bonds: the impulses r = -h (K Δ + C u⁻) of the rows, from the start-of-step
     velocities v, which the sweep then leaves as they are."""
     for k in prange(n_intact):
         b = b_order[k]
         un, ut = frame_velocity(v, row_ij[k, 0], row_ij[k, 1], row_frame, k)
-        row_r[k, 0] = -h * (b_kn[b] * b_delta[b, 0] + b_cn[b] * un)
-        row_r[k, 1] = -h * (b_kt[b] * b_delta[b, 1] + b_ct[b] * ut)
+        row_r[k, 0] = -h * (row_const[k, KN] * b_delta[b, 0] + row_const[k, CN] * un)
+        row_r[k, 1] = -h * (row_const[k, KT] * b_delta[b, 1] + row_const[k, CT] * ut)
 
 
 @njit(cache=True)
@@ -140,22 +180,22 @@ def apply_bond_impulses(bonds, v, inv_m):
 
 
 @njit(cache=True, parallel=True)
-def end_bonds(n_intact, b_order, b_pi, b_pj, b_l0, b_kn, b_kt, b_cn, b_ct, b_dn_max, b_dt_max,
-              b_delta, b_broken, b_r, q, rot, v_start, v, inv_m, h, theta, implicit, row_ij,
-              row_frame, row_law, row_r, sums):
+def end_bonds(n_intact, b_order, b_delta, b_broken, b_r, q, rot, v_start, v, inv_m, h, theta,
+              implicit, row_ij, row_const, row_frame, row_law, row_r, sums):
     """End of step for every intact interaction (the rows of assemble_bonds): its impulse back
     to b_r, new Δ (Δ_n from the cohesion points at the new coordinates q, rot; Δ_t advanced by
     h ū_t, u⁻ (v_start) and u⁺ (v) taken in the start-of-step frame as in the sweep) and the
     breakage test; and its energies, summed by slice of the rows (nscd.energy) into sums
-    (ENERGY_SLICES, 4):
-    the elastic energy ½ kn Δn² + ½ kt Δt² of those that hold, that energy of those broken
-    now, the work of the dampers over the step, -h C u (u⁺ implicit, u⁻ explicit) against
-    ū = θ u⁺ + (1 - θ) u⁻ (the energy they take out, nscd.energy), and how many broke now.
+    (ENERGY_SLICES, 4): the elastic energy ½ kn Δn² + ½ kt Δt² of those that hold, that energy
+    of those broken now, the work of the dampers over the step, -h C u (u⁺ implicit, u⁻
+    explicit) against ū = θ u⁺ + (1 - θ) u⁻ (the energy they take out, nscd.energy), and how
+    many broke now.
 
     The cohesion points at the new coordinates are those of the next step's frames: the row of
     an interaction that holds gets its next frame and law here (``_set_row``), the same numbers
     that assemble_bonds would compute from them at the start of the next step.
     """
+    const = row_const
     for s in prange(ENERGY_SLICES):
         elastic = released = damped = 0.0
         n_new = 0
@@ -170,24 +210,23 @@ def end_bonds(n_intact, b_order, b_pi, b_pj, b_l0, b_kn, b_kt, b_cn, b_ct, b_dn_
             un0, ut0 = frame_velocity(v_start, i, j, row_frame, k)
             un = un1 if implicit else un0
             ut = ut1 if implicit else ut0
-            damped += h * (b_cn[b] * un * (theta * un1 + (1.0 - theta) * un0)
-                           + b_ct[b] * ut * (theta * ut1 + (1.0 - theta) * ut0))
-            xi, yi = _world_point(q, rot, i, b_pi[b, 0], b_pi[b, 1])
-            xj, yj = _world_point(q, rot, j, b_pj[b, 0], b_pj[b, 1])
+            damped += h * (const[k, CN] * un * (theta * un1 + (1.0 - theta) * un0)
+                           + const[k, CT] * ut * (theta * ut1 + (1.0 - theta) * ut0))
+            xi, yi, xj, yj = _cohesion_points(k, row_ij, const, q, rot)
             length = _distance(xi, yi, xj, yj)
-            b_delta[b, 1] += h * (theta * ut1 + (1.0 - theta) * ut0)
-            b_delta[b, 0] = length - b_l0[b]
-            energy = 0.5 * (b_kn[b] * b_delta[b, 0] ** 2 + b_kt[b] * b_delta[b, 1] ** 2)
-            if b_delta[b, 0] > b_dn_max[b] or abs(b_delta[b, 1]) > b_dt_max[b]:
+            dt = b_delta[b, 1] + h * (theta * ut1 + (1.0 - theta) * ut0)
+            dn = length - const[k, L0]
+            b_delta[b, 0] = dn
+            b_delta[b, 1] = dt
+            energy = 0.5 * (const[k, KN] * dn ** 2 + const[k, KT] * dt ** 2)
+            if dn > const[k, DN_MAX] or abs(dt) > const[k, DT_MAX]:
                 b_broken[b] = True
                 released += energy
                 n_new += 1
             else:
                 elastic += energy
-                _set_row(k, i, j, xi, yi, xj, yj, length, q, inv_m,
-                         h * (h * theta * b_kn[b] + b_cn[b]), h * (h * theta * b_kt[b] + b_ct[b]),
-                         h * b_kn[b] * b_delta[b, 0], h * b_kt[b] * b_delta[b, 1], row_frame,
-                         row_law)
+                _set_law_row(k, const, xi, yi, xj, yj, length, q, inv_m, h, theta, dn, dt,
+                             row_ij, row_frame, row_law)
         sums[s, 0] = elastic
         sums[s, 1] = released
         sums[s, 2] = damped

@@ -5,7 +5,8 @@ The Engine owns the scene's arrays (grains then walls as rows of ``q``, ``v``, `
 grown to the scene. Physics parameters are plain attributes that a stage sets between steps
 (gravity, restitution, friction, wall velocities, walls removed). The grains' coordinates and
 masses change only by the steps and by the methods that say so (``lock_rotations``,
-``restore_pairs``): the end of a step prepares the next one's cohesive rows from them.
+``restore_pairs``): the end of a step prepares the next one's cohesive rows from them. The
+cohesive interactions' constants are those of the BondSet when the engine is made.
 """
 
 from __future__ import annotations
@@ -186,6 +187,7 @@ class Engine:
         """The sweep order of the intact cohesive interactions (the broken ones leave it)."""
         b = self.bond_arrays
         group_interactions(self.bonds.n, b.i, b.j, self.block, b.broken, b.order, b.start)
+        bond_kernels.order_constants(b)
         bond_kernels.clear_broken(b)
         self._bond_rows_ready = False
         self._n_grouped_broken = int(np.count_nonzero(b.broken))
@@ -338,14 +340,12 @@ class Engine:
             self._group_bonds()  # broken in the last step, or from outside (a checkpoint)
         n_intact = b.start[N_GROUPS]
         if n_intact and not self._bond_rows_ready:
-            bond_kernels.assemble_bonds(n_intact, b.order, b.i, b.j, b.point_i, b.point_j,
-                                        self.q, self.rot, b.kn, b.kt, b.cn, b.ct, b.delta, b.r,
-                                        self.inv_m, h, theta, b.row_ij, b.row_frame,
-                                        b.row_law, b.row_r)
+            bond_kernels.assemble_bonds(n_intact, b.order, b.delta, b.r, self.q, self.rot,
+                                        self.inv_m, h, theta, b.row_ij, b.row_const,
+                                        b.row_frame, b.row_law, b.row_r)
         if n_intact and not p.implicit_bonds:
-            bond_kernels.explicit_bond_impulses(n_intact, b.order, b.kn, b.kt, b.cn, b.ct,
-                                                b.delta, self.v_start, h, b.row_ij,
-                                                b.row_frame, b.row_r)
+            bond_kernels.explicit_bond_impulses(n_intact, b.order, b.delta, self.v_start, h,
+                                                b.row_ij, b.row_const, b.row_frame, b.row_r)
         # Solve: free velocities, then the Gauss–Seidel sweeps from the warm start.
         free_velocities(self.v, nb, p.gravity[0], p.gravity[1], h)
         # The velocity criterion's floor ‖h g‖_M² (nscd.solver).
@@ -360,10 +360,9 @@ class Engine:
         # Bonds: new displacements at the end of the step, then the breakage test.
         n_broken_now = 0
         if n_intact:
-            bond_kernels.end_bonds(n_intact, b.order, b.point_i, b.point_j, b.l0, b.kn, b.kt,
-                                   b.cn, b.ct, b.dn_max, b.dt_max, b.delta, b.broken, b.r,
-                                   self.q, self.rot, self.v_start, self.v, self.inv_m, h, theta,
-                                   p.implicit_bonds, b.row_ij, b.row_frame, b.row_law, b.row_r,
+            bond_kernels.end_bonds(n_intact, b.order, b.delta, b.broken, b.r, self.q, self.rot,
+                                   self.v_start, self.v, self.inv_m, h, theta, p.implicit_bonds,
+                                   b.row_ij, b.row_const, b.row_frame, b.row_law, b.row_r,
                                    self._bond_energy_slices)
             self._bond_rows_ready = True
             add_slices(self._bond_energy_slices, self._bond_energy)

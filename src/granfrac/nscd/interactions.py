@@ -22,6 +22,7 @@ from typing import NamedTuple
 import numpy as np
 
 from granfrac.nscd.blocks import N_GROUPS
+from granfrac.nscd.bonds import CONST_SIZE
 from granfrac.nscd.local import FRAME_SIZE
 from granfrac.state import BondSet
 
@@ -71,6 +72,7 @@ class BondArrays(NamedTuple):
     # Rows in sweep order, written by the assembly and, for the next step, by the end of the
     # step (nscd.bonds):
     row_ij: np.ndarray  # (B, 2) int64 bodies i, j
+    row_const: np.ndarray  # (B, CONST_SIZE) cohesion points and constants (nscd.bonds)
     row_frame: np.ndarray  # (B, FRAME_SIZE) H at the start of the step (nscd.local)
     row_law: np.ndarray  # (B, 8) (I + A W)⁻¹ row-major, A = h (h θ K + C), h K Δ
     row_r: np.ndarray  # (B, 2) impulse, swept
@@ -104,4 +106,5 @@ def bond_arrays(bonds: BondSet) -> BondArrays:
         dn_max=const(bonds.dn_max), dt_max=const(bonds.dt_max), delta=bonds.delta,
         broken=bonds.broken, r=np.zeros((n, 2)), order=np.zeros(n, dtype=np.int64),
         start=np.zeros(N_GROUPS + 1, dtype=np.int64), row_ij=np.zeros((n, 2), dtype=np.int64),
-        row_frame=np.zeros((n, FRAME_SIZE)), row_law=np.zeros((n, 8)), row_r=np.zeros((n, 2)))
+        row_const=np.zeros((n, CONST_SIZE)), row_frame=np.zeros((n, FRAME_SIZE)),
+        row_law=np.zeros((n, 8)), row_r=np.zeros((n, 2)))
