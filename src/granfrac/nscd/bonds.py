@@ -171,14 +171,6 @@ def sweep_bonds(bonds, first, last, v, inv_m):
     return change, norm
 
 
-@njit(cache=True)
-def apply_bond_impulses(bonds, v, inv_m):
-    """Warm start: add the velocity changes of the rows' impulses (the intact interactions)."""
-    for k in range(bonds.start[N_GROUPS]):
-        apply_frame_impulse(v, inv_m, bonds.row_ij[k, 0], bonds.row_ij[k, 1], bonds.row_frame,
-                            k, bonds.row_r[k, 0], bonds.row_r[k, 1])
-
-
 @njit(cache=True, parallel=True)
 def end_bonds(n_intact, b_order, b_delta, b_broken, b_r, q, rot, v_start, v, inv_m, h, theta,
               implicit, row_ij, row_const, row_frame, row_law, row_r, sums):

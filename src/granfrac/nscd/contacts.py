@@ -140,15 +140,6 @@ def sweep_contacts(contacts, first, last, v, inv_m):
     return change, norm
 
 
-@njit(cache=True)
-def apply_contact_impulses(contacts, n_contacts, v, inv_m):
-    """Warm start: add the velocity changes of the rows' impulses."""
-    r = contacts.row_r
-    for k in range(n_contacts):
-        apply_frame_impulse(v, inv_m, contacts.row_ij[k, 0], contacts.row_ij[k, 1],
-                            contacts.row_frame, k, r[k, 0], r[k, 1])
-
-
 @njit(cache=True, parallel=True)
 def end_contacts(n_contacts, c_order, row_ij, row_frame, row_lever, row_r, c_r, c_normal,
                  c_point, c_gap, v_start, v, v_mean, theta, h, n_bodies, advance, sums):

@@ -75,3 +75,12 @@ def frame_delassus(inv_m, i, j, frame, k):
     w_nt = inv_m[i, 2] * ani * ati + inv_m[j, 2] * anj * atj
     w_tt = inv_m[i, 0] + inv_m[j, 0] + inv_m[i, 2] * ati * ati + inv_m[j, 2] * atj * atj
     return w_nn, w_nt, w_tt
+
+
+@njit(cache=True)
+def apply_row_impulses(row_ij, row_frame, row_r, first, last, v, inv_m):
+    """Add the velocity changes of the impulses of rows first:last (bodies row_ij, frames
+    row_frame, impulses row_r): the warm start of a sweep."""
+    for k in range(first, last):
+        apply_frame_impulse(v, inv_m, row_ij[k, 0], row_ij[k, 1], row_frame, k, row_r[k, 0],
+                            row_r[k, 1])

@@ -24,9 +24,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from granfrac.nscd.blocks import N_BLOCKS, SHARED
-from granfrac.nscd.bonds import apply_bond_impulses, sweep_bonds
-from granfrac.nscd.contacts import apply_contact_impulses, sweep_contacts
+from granfrac.nscd.blocks import N_BLOCKS, N_GROUPS, SHARED
+from granfrac.nscd.bonds import sweep_bonds
+from granfrac.nscd.contacts import sweep_contacts
+from granfrac.nscd.local import apply_row_impulses
 
 # Below this many interactions a sweep is too short to be worth waking a second thread.
 PARALLEL_SWEEP_SIZE = 4000
@@ -52,8 +53,10 @@ def solve_interactions(v, inv_m, contacts, n_contacts, bonds, tol, max_iter, imp
     two threads from PARALLEL_SWEEP_SIZE interactions on, one after the other below: the same
     order, so the same result.
     """
-    apply_contact_impulses(contacts, n_contacts, v, inv_m)
-    apply_bond_impulses(bonds, v, inv_m)
+    apply_row_impulses(contacts.row_ij, contacts.row_frame, contacts.row_r, 0, n_contacts, v,
+                       inv_m)
+    apply_row_impulses(bonds.row_ij, bonds.row_frame, bonds.row_r, 0, bonds.start[N_GROUPS], v,
+                       inv_m)
     parallel = n_contacts + bonds.i.shape[0] >= PARALLEL_SWEEP_SIZE
     change = 0.0
     if criterion == VELOCITY:
