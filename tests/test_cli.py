@@ -336,6 +336,7 @@ def test_signals_in_a_stop_block_are_counted_and_raised_at_its_end():
 
     from granfrac.stages.interrupt import Terminated, stop_requests
 
+    before = signal.getsignal(signal.SIGINT)  # SIG_IGN under a shell's background job
     with pytest.raises(KeyboardInterrupt):
         with stop_requests() as stop:
             os.kill(os.getpid(), signal.SIGINT)
@@ -344,4 +345,4 @@ def test_signals_in_a_stop_block_are_counted_and_raised_at_its_end():
     with pytest.raises(Terminated):
         with stop_requests():
             os.kill(os.getpid(), signal.SIGTERM)
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGINT) is before  # the handler before the blocks, back
