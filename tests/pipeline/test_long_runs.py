@@ -320,6 +320,12 @@ def test_a_sweep_resumes_the_runs_that_stopped_mid_load(loaded_run, tmp_path):
     assert _stopped_mid_load(tmp_path / "none" / "load.h5") is False
 
 
+def _ctrl_c_default() -> None:
+    """In the child: SIGINT's default action, as at a terminal (a shell's background job, the
+    test runner perhaps, starts with SIGINT ignored, and the child would inherit that)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.slow
 def test_ctrl_c_on_a_sweep_checkpoints_its_runs_and_the_sweep_continues_them(loaded_run,
                                                                             tmp_path):
@@ -335,7 +341,7 @@ def test_ctrl_c_on_a_sweep_checkpoints_its_runs_and_the_sweep_continues_them(loa
     load_file = tmp_path / "out" / "loading.stop_drop=0.5" / "seed7" / "load.h5"
     child = subprocess.Popen([*GRANFRAC, "sweep", str(sweep_file), "--workers", "1"],
                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                             env=ENV, start_new_session=True)
+                             env=ENV, start_new_session=True, preexec_fn=_ctrl_c_default)
     while not load_file.exists() and child.poll() is None:
         time.sleep(0.05)
     os.killpg(child.pid, signal.SIGINT)
