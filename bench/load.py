@@ -1,8 +1,9 @@
 """Time the steps of a compression test and say where the time goes, kernel by kernel.
 
 Loads the bonded sample of a run folder as ``granfrac load`` does (bonding it first if needed),
-takes ``--steps`` loading steps from the start of the test and prints ms per step, NLGS sweeps,
-interactions, ns per interaction update and the time of each engine kernel. Nothing is written
+takes ``--steps`` loading steps from the start of the test and prints ms per step, NLGS sweeps
+(full and local) and the interaction updates they made, in full sweeps' worth, interactions, ns
+per interaction update and the time of each engine kernel. Nothing is written
 to the run folder but bonds.h5 if it was missing. Without a run folder, the demo sample is
 packed once into bench/out/demo.
 
@@ -22,6 +23,7 @@ from pathlib import Path
 
 import granfrac.nscd.engine as engine_module
 from granfrac.config import load_config
+from granfrac.nscd.blocks import N_GROUPS
 from granfrac.progress import null_progress
 from granfrac.stages import pack
 from granfrac.stages.labtests import drive_walls
@@ -73,7 +75,7 @@ def main() -> None:
         for _ in range(args.steps):
             stats = engine.step()
             sweeps += stats.iterations
-            updates += stats.iterations * (stats.n_contacts + engine.bonds.n)
+            updates += stats.updates
         total = time.perf_counter() - start
         cpu = time.process_time() - cpu_start
     timers |= bond_timers
@@ -81,7 +83,9 @@ def main() -> None:
     ms = 1e3 / args.steps
     print(f"{engine.n_bodies} grains, {stats.n_contacts} contacts, {engine.bonds.n} bond "
           f"interactions, {engine.broad.n_pairs} candidate pairs")
-    print(f"{ms * total:.2f} ms/step, {sweeps / args.steps:.1f} sweeps/step, "
+    visited = updates / args.steps / (stats.n_contacts + engine.bond_arrays.start[N_GROUPS])
+    print(f"{ms * total:.2f} ms/step, {sweeps / args.steps:.1f} sweeps/step ({visited:.1f} "
+          f"sweeps' worth of interaction updates), "
           f"{1e9 * timers['solve_interactions'].total / max(updates, 1):.1f} ns/interaction "
           f"update, {engine.broad.n_rebuilds} broad-phase rebuilds, "
           f"{engine.n_full_passes - passes} full and {engine.n_partial_passes - partial} partial "

@@ -2,10 +2,11 @@
 
 Loads the bonded sample of RUN_DIR and resumes its last checkpoint (as ``granfrac load
 --resume`` does), takes ``--warmup`` steps, catches the problem the solver gets at the next step,
-then solves it ``--repeat`` times from the same start with exactly ``--sweeps`` sweeps (tol 0)
-and prints the best time per sweep and per interaction update. Only ``load_scene``,
-``resume_state``, ``drive_walls`` and ``nscd.engine.solve_interactions`` are used, so the same
-script times an older engine (``PYTHONPATH=<worktree>/src``).
+then solves it ``--repeat`` times from the same start with exactly ``--sweeps`` full sweeps (tol
+0, no local sweeps) and prints the best time per sweep and per interaction update. Only
+``load_scene``, ``resume_state``, ``drive_walls`` and ``nscd.engine.solve_interactions`` are
+used, so the same script times an older engine of the same solver signature
+(``PYTHONPATH=<worktree>/src``; the local sweeps' round changed it).
 
     .venv/bin/python bench/sweep.py runs/paper [--sweeps 40] [--repeat 7] [--warmup 30]
 """
@@ -73,13 +74,14 @@ def main() -> None:
     parser.add_argument("--warmup", type=int, default=30)
     args = parser.parse_args()
     problem, copies = caught_problem(args.run_dir, args.warmup)
-    v, inv_m, contacts, n_contacts, bonds, _tol, _max_iter, *rest = problem
+    v, inv_m, contacts, n_contacts, bonds, _tol, _max_iter, implicit, criterion, floor2, \
+        _local_level, scratch = problem
     best = np.inf
     for _ in range(args.repeat):
         _restore(problem, copies)
         start = time.perf_counter()
         engine_module.solve_interactions(v, inv_m, contacts, n_contacts, bonds, 0.0, args.sweeps,
-                                         *rest)
+                                         implicit, criterion, floor2, 0.0, scratch)
         best = min(best, time.perf_counter() - start)
     n = n_contacts + bonds.i.shape[0]
     per_sweep = best / args.sweeps

@@ -69,6 +69,8 @@ def test_an_empty_group_takes_its_defaults(write_config):
     ("cohesion:\n  z_target: 0\n",
      "cohesion.z_target = 0: expected a number or null, z_target > 0"),
     ("solver:\n  theta: 0.3\n", "solver.theta = 0.3: expected a number, 0.5 <= theta <= 1"),
+    ("solver:\n  local_level: -1\n",
+     "solver.local_level = -1: expected a number, local_level >= 0"),
     ("solver:\n  criterion: energy\n",
      "solver.criterion = 'energy': expected one of 'impulse', 'velocity'"),
     ("time:\n  dt: .nan\n", "time.dt = nan: expected a number, dt > 0"),

@@ -193,6 +193,7 @@ class Solver(_Section):
     criterion: Literal["impulse", "velocity"] = "impulse"
     max_iter: int = Field(1000, ge=1)
     theta: float = Field(0.5, ge=0.5, le=1)
+    local_level: float = Field(3.0, ge=0)
 
 
 class Guards(_Section):

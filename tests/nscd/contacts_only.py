@@ -2,11 +2,11 @@
 
 import numpy as np
 
-from granfrac.nscd.blocks import N_GROUPS, group_interactions, split_bodies
-from granfrac.nscd.engine import no_bonds
+from granfrac.nscd.blocks import group_interactions, split_bodies
+from granfrac.nscd.engine import StepParameters, no_bonds
 from granfrac.nscd.interactions import bond_arrays, contact_arrays
 from granfrac.nscd.local import FRAME_SIZE, frame_delassus, set_frame
-from granfrac.nscd.solver import CRITERIA, solve_interactions
+from granfrac.nscd.solver import CRITERIA, solve_interactions, sweep_scratch
 
 
 def contact_frames(c_i, c_j, c_ri, c_rj, normal, inv_m):
@@ -21,11 +21,13 @@ def contact_frames(c_i, c_j, c_ri, c_rj, normal, inv_m):
     return frame, w
 
 
-def solve_contacts(p: dict, tol: float, max_iter: int, criterion: str = "impulse"):
+def solve_contacts(p: dict, tol: float, max_iter: int, criterion: str = "impulse",
+                   local_level: float = StepParameters.local_level):
     """Sweep the contacts of ``p`` (v, inv_m, c_i, c_j, frame, c_w, mu, unmin, and centres:
     one row per body, the last one a wall) from zero impulses, in the engine's two-block
-    order, stopped by ``criterion`` (nscd.solver). Returns (v⁺, r, sweeps) with r in contact
-    order; ``p`` is left as it was."""
+    order, stopped by ``criterion`` (nscd.solver), with local sweeps at ``local_level`` (the
+    engine's default unless given). Returns (v⁺, r, sweeps) with r in contact order; ``p`` is
+    left as it was."""
     nc = len(p["c_i"])
     n_rows = len(p["v"])
     block = split_bodies(p["centres"][:, 0], n_rows - 1, n_rows)
@@ -37,8 +39,8 @@ def solve_contacts(p: dict, tol: float, max_iter: int, criterion: str = "impulse
     contacts.row_frame[:] = p["frame"][order]
     contacts.row_law[:] = np.column_stack([p["c_w"], p["mu"], p["unmin"]])[order]
     v = p["v"].copy()
-    sweeps, _ = solve_interactions(v, p["inv_m"], contacts, nc, bond_arrays(no_bonds()), tol,
-                                   max_iter, True, np.zeros((N_GROUPS, 2)), CRITERIA[criterion],
-                                   np.zeros_like(v), 0.0)
+    sweeps, _, _ = solve_interactions(v, p["inv_m"], contacts, nc, bond_arrays(no_bonds()), tol,
+                                   max_iter, True, CRITERIA[criterion], 0.0, local_level,
+                                   sweep_scratch(n_rows))
     contacts.r[order[:nc]] = contacts.row_r[:nc]
     return v, contacts.r, sweeps

@@ -52,6 +52,8 @@ def test_whole_steps_give_the_same_bits_on_one_thread_or_two():
     two, stats_two = run(2)
     assert stats_one[-1].n_contacts + one.bonds.n >= PARALLEL_SWEEP_SIZE  # two-thread sweeps
     assert one.n_full_passes < len(stats_one)  # the kept contacts were used too
+    n = stats_one[-1].n_contacts + one.bonds.n
+    assert any(s.updates < s.iterations * n for s in stats_one)  # and local sweeps
     assert stats_one == stats_two
     np.testing.assert_array_equal(one.q, two.q)
     np.testing.assert_array_equal(one.v, two.v)

@@ -24,7 +24,8 @@ from numba import njit, prange
 
 from granfrac.nscd.blocks import N_GROUPS
 from granfrac.nscd.energy import ENERGY_SLICES, slice_bounds
-from granfrac.nscd.local import apply_frame_impulse, frame_delassus, frame_velocity, set_frame
+from granfrac.nscd.local import (apply_frame_impulse, frame_delassus, frame_velocity,
+                                 rows_to_visit, set_frame)
 
 # Columns of an interaction's constants in sweep order (BondArrays.row_const): its cohesion
 # points in the frames of i and j, rest length, stiffnesses, damping and breakage thresholds.
@@ -146,16 +147,21 @@ def explicit_bond_impulses(n_intact, b_order, b_delta, v, h, row_ij, row_const, 
 
 
 @njit(cache=True)
-def sweep_bonds(bonds, first, last, v, inv_m):
-    """One Gauss–Seidel pass over the rows first:last of ``bonds`` (BondArrays); return
-    (Σ|δr|², Σ|r|²)."""
+def sweep_bonds(bonds, first, last, v, inv_m, marks_in, marks_out, level2, local):
+    """One Gauss–Seidel pass over the rows first:last of ``bonds`` (BondArrays), or in a local
+    pass (``local``) over those of them with a body marked in marks_in; a row whose impulse
+    changes by more than level2^½ marks its bodies in marks_out (nscd.solver). Return
+    (Σ|δr|², Σ|r|², rows visited)."""
     ij = bonds.row_ij
     frame = bonds.row_frame
     law = bonds.row_law
     r = bonds.row_r
     change = 0.0
     norm = 0.0
-    for k in range(first, last):
+    visit = bonds.row_visit
+    end = rows_to_visit(ij, visit, first, last, marks_in, local)
+    for m in range(first, end):
+        k = visit[m] if local else m
         i = ij[k, 0]
         j = ij[k, 1]
         un, ut = frame_velocity(v, i, j, frame, k)
@@ -166,9 +172,12 @@ def sweep_bonds(bonds, first, last, v, inv_m):
         apply_frame_impulse(v, inv_m, i, j, frame, k, drn, drt)
         r[k, 0] += drn
         r[k, 1] += drt
-        change += drn * drn + drt * drt
+        d2 = drn * drn + drt * drt
+        if d2 > level2:
+            marks_out[i] = marks_out[j] = 1
+        change += d2
         norm += r[k, 0] * r[k, 0] + r[k, 1] * r[k, 1]
-    return change, norm
+    return change, norm, end - first
 
 
 @njit(cache=True, parallel=True)

@@ -29,7 +29,8 @@ from numba import njit, prange
 
 from granfrac.contact.persist import advance_contact
 from granfrac.nscd.energy import ENERGY_SLICES, contact_work, slice_bounds
-from granfrac.nscd.local import apply_frame_impulse, frame_delassus, frame_velocity, set_frame
+from granfrac.nscd.local import (apply_frame_impulse, frame_delassus, frame_velocity,
+                                 rows_to_visit, set_frame)
 
 # Column of a contact row's law that holds its Signorini bound.
 UNMIN = 4
@@ -107,9 +108,10 @@ def coulomb_impulse(u0n, u0t, w_nn, w_nt, w_tt, mu, unmin):
 
 
 @njit(cache=True)
-def sweep_contacts(contacts, first, last, v, inv_m):
-    """One Gauss–Seidel pass over the rows first:last of ``contacts`` (ContactArrays); return
-    (Σ|δr|², Σ|r|²) for the stop test.
+def sweep_contacts(contacts, first, last, v, inv_m, marks_in, marks_out, level2, local):
+    """One Gauss–Seidel pass over the rows first:last of ``contacts`` (ContactArrays), local or
+    full and marking bodies as ``bonds.sweep_bonds`` does; return (Σ|δr|², Σ|r|², rows
+    visited) for the stop test.
 
     v (n_rows, 3) holds the current velocities, which include every current impulse.
     """
@@ -119,10 +121,13 @@ def sweep_contacts(contacts, first, last, v, inv_m):
     r = contacts.row_r
     change = 0.0
     norm = 0.0
-    for k in range(first, last):
-        unmin = law[k, UNMIN]
+    visit = contacts.row_visit
+    end = rows_to_visit(ij, visit, first, last, marks_in, local)
+    for m in range(first, end):
+        k = visit[m] if local else m
         i = ij[k, 0]
         j = ij[k, 1]
+        unmin = law[k, UNMIN]
         w_nn, w_nt, w_tt = law[k, 0], law[k, 1], law[k, 2]
         un, ut = frame_velocity(v, i, j, frame, k)
         rn_old, rt_old = r[k, 0], r[k, 1]
@@ -135,9 +140,12 @@ def sweep_contacts(contacts, first, last, v, inv_m):
             apply_frame_impulse(v, inv_m, i, j, frame, k, drn, drt)
             r[k, 0] = rn
             r[k, 1] = rt
-        change += drn * drn + drt * drt
+        d2 = drn * drn + drt * drt
+        if d2 > level2:
+            marks_out[i] = marks_out[j] = 1
+        change += d2
         norm += rn * rn + rt * rt
-    return change, norm
+    return change, norm, end - first
 
 
 @njit(cache=True, parallel=True)

@@ -28,7 +28,8 @@ from granfrac.nscd.energy import ENERGY_SLICES, add_slices
 from granfrac.nscd.integrate import (free_velocities, kinetic_energy, update_positions,
                                      update_rotations, world_vertices)
 from granfrac.nscd.interactions import bond_arrays, contact_arrays
-from granfrac.nscd.solver import CRITERIA, PARALLEL_SWEEP_SIZE, solve_interactions
+from granfrac.nscd.solver import (CRITERIA, PARALLEL_SWEEP_SIZE, solve_interactions,
+                                  sweep_scratch)
 from granfrac.state import (WALL_BOTTOM, WALL_LEFT, WALL_RIGHT, WALL_TOP, BondSet, Bodies,
                             Walls)
 
@@ -54,6 +55,7 @@ class StepParameters:
     tol: float = _DEFAULT.solver.tol
     criterion: str = _DEFAULT.solver.criterion
     max_iter: int = _DEFAULT.solver.max_iter
+    local_level: float = _DEFAULT.solver.local_level
     alert: float = _DEFAULT.contact.alert
     margin: float = _DEFAULT.contact.margin
     mu_pp: float = _DEFAULT.contact.mu_pp
@@ -74,6 +76,7 @@ def step_parameters(config, **changes) -> StepParameters:
     stage's changes (gravity, restitution, friction...)."""
     base = dict(dt=config.time.dt, theta=config.solver.theta, tol=config.solver.tol,
                 criterion=config.solver.criterion, max_iter=config.solver.max_iter,
+                local_level=config.solver.local_level,
                 alert=config.contact.alert, margin=config.contact.margin,
                 mu_pp=config.contact.mu_pp, mu_pw=config.contact.mu_pw,
                 refresh_distance=config.contact.refresh_distance)
@@ -83,7 +86,8 @@ def step_parameters(config, **changes) -> StepParameters:
 
 @dataclass
 class StepStats:
-    iterations: int
+    iterations: int  # sweeps, full and local (nscd.solver)
+    updates: int  # interactions visited by the sweeps
     residual: float
     converged: bool
     n_contacts: int
@@ -125,7 +129,6 @@ class Engine:
         self.wall_velocity = np.array(walls.velocity, dtype=np.float64)
         self.wall_active = np.array(walls.active, dtype=np.bool_)
         self.v_start = np.zeros_like(self.v)
-        self.v_sweep = np.zeros_like(self.v)
         self.v_mean = np.zeros_like(self.v)
         # Coordinates of each row at its last narrow phase, the rows whose pairs the next one
         # collides, and when it is due (contact.persist).
@@ -139,7 +142,7 @@ class Engine:
         self.broad = BroadPhase(nb, n_rows, params.alert, params.margin)
         # Blocks of the two-thread sweep, fixed for the life of the engine (nscd.blocks).
         self.block = split_bodies(self.q[:, 0], nb, n_rows)
-        self.group_sums = np.zeros((N_GROUPS, 2))
+        self.sweep_scratch = sweep_scratch(n_rows)
         self._grow_contacts(self.broad.pair_i.shape[0])
         self.bonds = bonds
         self._init_bond_buffers()
@@ -350,10 +353,11 @@ class Engine:
         free_velocities(self.v, nb, p.gravity[0], p.gravity[1], h)
         # The velocity criterion's floor ‖h g‖_M² (nscd.solver).
         gravity_floor2 = self.total_mass * (p.gravity[0] ** 2 + p.gravity[1] ** 2) * h * h
-        iterations, residual = solve_interactions(self.v, self.inv_m, c, nc, b, p.tol,
-                                                  p.max_iter, p.implicit_bonds,
-                                                  self.group_sums, CRITERIA[p.criterion],
-                                                  self.v_sweep, gravity_floor2)
+        iterations, residual, updates = solve_interactions(self.v, self.inv_m, c, nc, b, p.tol,
+                                                           p.max_iter, p.implicit_bonds,
+                                                           CRITERIA[p.criterion],
+                                                           gravity_floor2, p.local_level,
+                                                           self.sweep_scratch)
         # Integrate: θ-method positions (walls move with their prescribed velocity).
         update_positions(self.q, self.v_start, self.v, h, theta, self.v_mean)
         update_rotations(self.q, self.rot)
@@ -390,7 +394,8 @@ class Engine:
         self.step_count += 1
         self.time += h
         min_gap = float(c.gap[:nc].min()) if nc else np.inf
-        return StepStats(iterations=int(iterations), residual=float(residual),
+        return StepStats(iterations=int(iterations), updates=int(updates),
+                         residual=float(residual),
                          converged=bool(residual <= p.tol), n_contacts=nc,
                          n_broken_now=int(n_broken_now), min_gap=min_gap)
 

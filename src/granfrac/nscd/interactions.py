@@ -47,6 +47,7 @@ class ContactArrays(NamedTuple):
     row_law: np.ndarray  # (C, 5) W_nn, W_nt, W_tt, μ and the Signorini bound u_n⁺ >= unmin
     row_r: np.ndarray  # (C, 2) impulse, swept
     row_lever: np.ndarray  # (C, 4) lever arms (r_i, r_j), for moving the kept contacts
+    row_visit: np.ndarray  # (C,) int64 rows of a local sweep (nscd.local.rows_to_visit)
 
 
 class BondArrays(NamedTuple):
@@ -76,6 +77,7 @@ class BondArrays(NamedTuple):
     row_frame: np.ndarray  # (B, FRAME_SIZE) H at the start of the step (nscd.local)
     row_law: np.ndarray  # (B, 8) (I + A W)⁻¹ row-major, A = h (h θ K + C), h K Δ
     row_r: np.ndarray  # (B, 2) impulse, swept
+    row_visit: np.ndarray  # (B,) int64 rows of a local sweep (nscd.local.rows_to_visit)
 
 
 def contact_arrays(capacity: int) -> ContactArrays:
@@ -88,7 +90,8 @@ def contact_arrays(capacity: int) -> ContactArrays:
                          slot=zeros(dtype=index), r=zeros(2), order=zeros(dtype=index),
                          start=np.zeros(N_GROUPS + 1, dtype=index),
                          row_ij=zeros(2, dtype=index), row_frame=zeros(FRAME_SIZE),
-                         row_law=zeros(5), row_r=zeros(2), row_lever=zeros(4))
+                         row_law=zeros(5), row_r=zeros(2), row_lever=zeros(4),
+                         row_visit=zeros(dtype=index))
 
 
 def bond_arrays(bonds: BondSet) -> BondArrays:
@@ -107,4 +110,5 @@ def bond_arrays(bonds: BondSet) -> BondArrays:
         broken=bonds.broken, r=np.zeros((n, 2)), order=np.zeros(n, dtype=np.int64),
         start=np.zeros(N_GROUPS + 1, dtype=np.int64), row_ij=np.zeros((n, 2), dtype=np.int64),
         row_const=np.zeros((n, CONST_SIZE)), row_frame=np.zeros((n, FRAME_SIZE)),
-        row_law=np.zeros((n, 8)), row_r=np.zeros((n, 2)))
+        row_law=np.zeros((n, 8)), row_r=np.zeros((n, 2)),
+        row_visit=np.zeros(n, dtype=np.int64))

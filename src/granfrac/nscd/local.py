@@ -80,7 +80,25 @@ def frame_delassus(inv_m, i, j, frame, k):
 @njit(cache=True)
 def apply_row_impulses(row_ij, row_frame, row_r, first, last, v, inv_m):
     """Add the velocity changes of the impulses of rows first:last (bodies row_ij, frames
-    row_frame, impulses row_r): the warm start of a sweep."""
+    row_frame, impulses row_r): the warm start of a sweep. Return their Σ|r|²."""
+    norm = 0.0
     for k in range(first, last):
-        apply_frame_impulse(v, inv_m, row_ij[k, 0], row_ij[k, 1], row_frame, k, row_r[k, 0],
-                            row_r[k, 1])
+        rn = row_r[k, 0]
+        rt = row_r[k, 1]
+        apply_frame_impulse(v, inv_m, row_ij[k, 0], row_ij[k, 1], row_frame, k, rn, rt)
+        norm += rn * rn + rt * rt
+    return norm
+
+
+@njit(cache=True, inline="always")
+def rows_to_visit(row_ij, visit, first, last, marks, local):
+    """The rows of first:last that a sweep visits: all of them in a full sweep (return last);
+    in a local one those with a body marked in ``marks``, written in order to visit[first:end]
+    (return end). Branch-free: the skipped rows are where the marks are sparse and scattered."""
+    if not local:
+        return last
+    end = first
+    for k in range(first, last):
+        visit[end] = k
+        end += marks[row_ij[k, 0]] | marks[row_ij[k, 1]]
+    return end

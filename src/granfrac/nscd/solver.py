@@ -21,6 +21,8 @@ is below ``tol`` by one of two measures (``solver.criterion``, docs/model.md):
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit, prange
 
@@ -38,65 +40,162 @@ VELOCITY = 1
 CRITERIA = {"impulse": IMPULSE, "velocity": VELOCITY}
 
 
+class SweepScratch(NamedTuple):
+    """The solver's scratch arrays, owned by the caller."""
+
+    sums: np.ndarray  # (N_GROUPS, 3) per group (Σ|δr|², Σ|r|², interactions visited) of a sweep
+    v_before: np.ndarray  # (n_rows, 3) velocities before a sweep (the VELOCITY criterion)
+    marks: np.ndarray  # (2, n_rows) uint8, the bodies marked by a sweep and by the one before
+
+
+def sweep_scratch(n_rows: int) -> SweepScratch:
+    return SweepScratch(sums=np.zeros((N_GROUPS, 3)), v_before=np.zeros((n_rows, 3)),
+                        marks=np.zeros((2, n_rows), dtype=np.uint8))
+
+
 @njit(cache=True)
 def solve_interactions(v, inv_m, contacts, n_contacts, bonds, tol, max_iter, implicit_bonds,
-                       sums, criterion, v_sweep, floor2):
-    """Solve one step's local problems in place; return (sweeps, relative change of the last).
+                       criterion, floor2, local_level, scratch):
+    """Solve one step's local problems in place; return (sweeps, relative change of the last
+    full sweep, interaction updates: the interactions visited by all sweeps).
 
     v (n_rows, 3) enters as the free velocities and leaves as v⁺; the rows of contacts
     (ContactArrays) and bonds (BondArrays, nscd.interactions), in sweep order, hold the
     warm-start impulses on entry (row_r) and the solution on exit; their start arrays are the
-    groups of ``blocks.group_interactions``.
-    sums (N_GROUPS, 2) and v_sweep (n_rows, 3) are scratch; criterion is IMPULSE or VELOCITY,
-    floor2 the squared velocity floor ‖h g‖_M² of the latter. With implicit_bonds false the
-    bonds' impulses (explicit forces) are applied once and not swept. The blocks are swept on
-    two threads from PARALLEL_SWEEP_SIZE interactions on, one after the other below: the same
+    groups of ``blocks.group_interactions``. criterion is IMPULSE or VELOCITY, floor2 the
+    squared velocity floor ‖h g‖_M² of the latter. With implicit_bonds false the bonds'
+    impulses (explicit forces) are applied once and not swept. The blocks are swept on two
+    threads from PARALLEL_SWEEP_SIZE interactions on, one after the other below: the same
     order, so the same result.
+
+    Local sweeps (local_level > 0, docs/model.md): a sweep marks the bodies of every
+    interaction whose impulse it changed by more than local_level × tol × rms(r) (rms over the
+    swept interactions, from the last full sweep or the warm start). After a full sweep that
+    leaves at most LOCAL_SHARE of the bodies marked, the next sweeps visit only the
+    interactions with a marked body, until their change is below tol or LOCAL_RUN of them have
+    run; then a full sweep, which alone may stop the solve. So the stop test is the one of a
+    full sweep, while the sweeps of a local burst of breakage cost the part of the sample that
+    moves. local_level = 0: every sweep is full.
     """
-    apply_row_impulses(contacts.row_ij, contacts.row_frame, contacts.row_r, 0, n_contacts, v,
-                       inv_m)
-    apply_row_impulses(bonds.row_ij, bonds.row_frame, bonds.row_r, 0, bonds.start[N_GROUPS], v,
-                       inv_m)
-    parallel = n_contacts + bonds.i.shape[0] >= PARALLEL_SWEEP_SIZE
+    n_bonds = bonds.start[N_GROUPS]
+    n_interactions = n_contacts + (n_bonds if implicit_bonds else 0)
+    norm2 = _warm_start(contacts, n_contacts, bonds, n_bonds, v, inv_m, implicit_bonds)
+    parallel = n_interactions >= PARALLEL_SWEEP_SIZE
+    sums = scratch.sums
+    marks_in = scratch.marks[0]
+    marks_out = scratch.marks[1]
+    marks_out[:] = 0
+    level2 = _mark_level2(local_level, tol, norm2, n_interactions)
+    local = False
+    n_local = 0
     change = 0.0
+    updates = 0
     if criterion == VELOCITY:
-        v_sweep[:] = v
+        scratch.v_before[:] = v
     for sweep in range(1, max_iter + 1):
         if parallel:
-            _sweep_blocks_in_parallel(contacts, bonds, implicit_bonds, v, inv_m, sums)
+            _sweep_blocks_in_parallel(contacts, bonds, implicit_bonds, v, inv_m, sums,
+                                      marks_in, marks_out, level2, local)
         else:
             for block in range(N_BLOCKS):
-                _sweep_group(block, contacts, bonds, implicit_bonds, v, inv_m, sums)
-        _sweep_group(SHARED, contacts, bonds, implicit_bonds, v, inv_m, sums)
+                _sweep_group(block, contacts, bonds, implicit_bonds, v, inv_m, sums,
+                             marks_in, marks_out, level2, local)
+        _sweep_group(SHARED, contacts, bonds, implicit_bonds, v, inv_m, sums, marks_in,
+                     marks_out, level2, local)
+        squared_change = sums[0, 0] + sums[1, 0] + sums[2, 0]
+        updates += int(sums[0, 2] + sums[1, 2] + sums[2, 2])
+        if not local:
+            norm2 = sums[0, 1] + sums[1, 1] + sums[2, 1]
         if criterion == VELOCITY:
-            squared_change, squared_norm = _velocity_change(v, v_sweep, inv_m)
+            squared_change, squared_norm = _velocity_change(v, scratch.v_before, inv_m)
             squared_norm += floor2
         else:
-            squared_change = sums[0, 0] + sums[1, 0] + sums[2, 0]
-            squared_norm = sums[0, 1] + sums[1, 1] + sums[2, 1]
-        change = np.sqrt(squared_change / squared_norm) if squared_norm > 0.0 else 0.0
-        if change <= tol:
-            return sweep, change
-    return max_iter, change
+            squared_norm = norm2
+        sweep_change = np.sqrt(squared_change / squared_norm) if squared_norm > 0.0 else 0.0
+        if not local:
+            change = sweep_change
+            if change <= tol:
+                return sweep, change, updates
+            level2 = _mark_level2(local_level, tol, norm2, n_interactions)
+            n_local = 0
+        else:
+            n_local += 1
+        marked_share = _unmark_fixed(marks_out, inv_m)
+        # Local next while few bodies move, until the local sweeps have converged; the last
+        # sweep is a full one, whose change is returned.
+        local = (local_level > 0.0 and marked_share <= LOCAL_SHARE and n_local < LOCAL_RUN
+                 and not (local and sweep_change <= tol) and sweep + 1 < max_iter)
+        marks_in, marks_out = marks_out, marks_in
+        marks_out[:] = 0
+    return max_iter, change, updates
 
 
-@njit(cache=True, parallel=True)
-def _sweep_blocks_in_parallel(contacts, bonds, implicit_bonds, v, inv_m, sums):
-    """The two blocks' passes at once (they share no body: nscd.blocks)."""
-    for block in prange(N_BLOCKS):
-        _sweep_group(block, contacts, bonds, implicit_bonds, v, inv_m, sums)
+# Local sweeps (solve_interactions): at most this many in a row before a full one, and only
+# while at most this share of the bodies is marked (above it a local sweep costs about what a
+# full one does, and converges less).
+LOCAL_RUN = 30
+LOCAL_SHARE = 0.5
 
 
 @njit(cache=True)
-def _sweep_group(g, contacts, bonds, implicit_bonds, v, inv_m, sums):
-    """One pass over group g: its cohesive interactions (if implicit), then its contacts;
-    sums[g] = (Σ|δr|², Σ|r|²)."""
+def _warm_start(contacts, n_contacts, bonds, n_bonds, v, inv_m, implicit_bonds):
+    """Apply the rows' warm-start impulses (the explicit bonds' forces too); return the Σ|r|²
+    of those the sweeps solve."""
+    norm2 = apply_row_impulses(contacts.row_ij, contacts.row_frame, contacts.row_r, 0,
+                               n_contacts, v, inv_m)
+    bond_norm2 = apply_row_impulses(bonds.row_ij, bonds.row_frame, bonds.row_r, 0, n_bonds, v,
+                                    inv_m)
+    return norm2 + bond_norm2 if implicit_bonds else norm2
+
+
+@njit(cache=True)
+def _mark_level2(local_level, tol, norm2, n_interactions):
+    """The squared impulse change above which a sweep marks an interaction's bodies: that of
+    local_level × tol × rms(r); infinite (nothing marked) without local sweeps."""
+    if local_level <= 0.0:
+        return np.inf
+    return (local_level * tol) ** 2 * norm2 / max(n_interactions, 1)
+
+
+@njit(cache=True)
+def _unmark_fixed(marks, inv_m):
+    """Unmark the rows whose velocity no sweep changes (walls: infinite mass and inertia),
+    which their interactions marked; return the share of the other rows that are marked."""
+    n_marked = 0
+    n_free = 0
+    for b in range(marks.shape[0]):
+        if inv_m[b, 0] == 0.0 and inv_m[b, 2] == 0.0:
+            marks[b] = 0
+        else:
+            n_free += 1
+            n_marked += marks[b]
+    return n_marked / max(n_free, 1)
+
+
+@njit(cache=True, parallel=True)
+def _sweep_blocks_in_parallel(contacts, bonds, implicit_bonds, v, inv_m, sums, marks_in,
+                              marks_out, level2, local):
+    """The two blocks' passes at once (they share no body: nscd.blocks)."""
+    for block in prange(N_BLOCKS):
+        _sweep_group(block, contacts, bonds, implicit_bonds, v, inv_m, sums, marks_in,
+                     marks_out, level2, local)
+
+
+@njit(cache=True)
+def _sweep_group(g, contacts, bonds, implicit_bonds, v, inv_m, sums, marks_in, marks_out,
+                 level2, local):
+    """One pass over group g, full or local: its cohesive interactions (if implicit), then its
+    contacts; sums[g] = (Σ|δr|², Σ|r|², interactions visited) over those visited."""
     dc = nc = 0.0
+    vc = 0
     if implicit_bonds:
-        dc, nc = sweep_bonds(bonds, bonds.start[g], bonds.start[g + 1], v, inv_m)
-    dk, nk = sweep_contacts(contacts, contacts.start[g], contacts.start[g + 1], v, inv_m)
+        dc, nc, vc = sweep_bonds(bonds, bonds.start[g], bonds.start[g + 1], v, inv_m, marks_in,
+                                 marks_out, level2, local)
+    dk, nk, vk = sweep_contacts(contacts, contacts.start[g], contacts.start[g + 1], v, inv_m,
+                                marks_in, marks_out, level2, local)
     sums[g, 0] = dc + dk
     sums[g, 1] = nc + nk
+    sums[g, 2] = vc + vk
 
 
 @njit(cache=True)
