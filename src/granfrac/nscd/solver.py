@@ -17,6 +17,10 @@ is below ``tol`` by one of two measures (``solver.criterion``, docs/model.md):
 
   where ‖h g‖_M is the velocity that gravity gives over the step (so that a pile at rest has a
   scale). It reads as a relative error of the velocity field, whatever the loading speed.
+
+A sweep is full (every interaction) or local (``solver.local_level``: only the interactions of
+the grains that the sweep before moved; ``solve_interactions``); only a full sweep may stop the
+solve, so either measure keeps its meaning.
 """
 
 from __future__ import annotations
@@ -39,6 +43,12 @@ IMPULSE = 0
 VELOCITY = 1
 CRITERIA = {"impulse": IMPULSE, "velocity": VELOCITY}
 
+# Local sweeps (solve_interactions): at most this many in a row before a full one, and only
+# while at most this share of the bodies is marked (above it a local sweep costs about what a
+# full one does, and converges less).
+LOCAL_RUN = 30
+LOCAL_SHARE = 0.5
+
 
 class SweepScratch(NamedTuple):
     """The solver's scratch arrays, owned by the caller."""
@@ -49,6 +59,7 @@ class SweepScratch(NamedTuple):
 
 
 def sweep_scratch(n_rows: int) -> SweepScratch:
+    """Scratch for a scene of n_rows rows (grains and walls)."""
     return SweepScratch(sums=np.zeros((N_GROUPS, 3)), v_before=np.zeros((n_rows, 3)),
                         marks=np.zeros((2, n_rows), dtype=np.uint8))
 
@@ -128,13 +139,6 @@ def solve_interactions(v, inv_m, contacts, n_contacts, bonds, tol, max_iter, imp
         marks_in, marks_out = marks_out, marks_in
         marks_out[:] = 0
     return max_iter, change, updates
-
-
-# Local sweeps (solve_interactions): at most this many in a row before a full one, and only
-# while at most this share of the bodies is marked (above it a local sweep costs about what a
-# full one does, and converges less).
-LOCAL_RUN = 30
-LOCAL_SHARE = 0.5
 
 
 @njit(cache=True)
