@@ -153,8 +153,8 @@ def test_loading_a_thousand_times_faster_is_dynamic(packed_run, loaded_run, tmp_
 
 def is_loose(pack) -> bool:
     """φ at the loose target 0.6 (the base case's is 0.7). The box adjustments after smoothing
-    bring 40 grains within 0.011 of it, not always within their 1e-3 (seeds 1–7, full and
-    local sweeps: 0.5893–0.6028; three adjustments are the most, stages.pack)."""
+    bring 40 grains within 0.011 of it, not always within their 1e-3 (seeds 1–7, packed with
+    full and with local sweeps: 0.5893–0.6028; three adjustments are the most, stages.pack)."""
     return abs(pack.attrs["solid_fraction"] - 0.6) < 0.015
 
 

@@ -43,7 +43,8 @@ from granfrac.errors import SimulationError
 from granfrac.nscd.engine import Engine, step_parameters
 from granfrac.progress import Progress
 from granfrac.stages import interrupt
-from granfrac.stages.deposit import PACK_CRITERION, PACK_LOCAL_REFRESH, PACK_OVERLAP_RELAXATION
+from granfrac.stages.deposit import (PACK_CRITERION, PACK_LOCAL_LEVEL, PACK_LOCAL_REFRESH,
+                                     PACK_OVERLAP_RELAXATION)
 from granfrac.stages.guards import check_step
 from granfrac.stages.sample import box_size
 from granfrac.state import WALL_BOTTOM, WALL_LEFT, WALL_RIGHT, WALL_TOP, Bodies, Walls
@@ -151,7 +152,7 @@ def compact(bodies: Bodies, walls: Walls, config: Config, final_width: float,
                              overlap_relaxation=PACK_OVERLAP_RELAXATION, criterion=PACK_CRITERION,
                              tol=max(config.solver.tol, COMPACTION_TOL),
                              max_iter=min(config.solver.max_iter, COMPACTION_MAX_ITER),
-                             local_refresh=PACK_LOCAL_REFRESH)
+                             local_refresh=PACK_LOCAL_REFRESH, local_level=PACK_LOCAL_LEVEL)
     engine = Engine(bodies, walls, params)
     if c.rotation == "locked":
         engine.lock_rotations()

@@ -42,6 +42,10 @@ PACK_CRITERION = "impulse"
 # demo's pack), and their packings, which a trajectory's bits decide, stay the ones that
 # docs/fidelity.md measured.
 PACK_LOCAL_REFRESH = False
+# The pack sweeps in full whatever solver.local_level (a load key), for the same reason: local
+# sweeps make every config a new packing (the paper's packs in 220 s instead of 351 s with them,
+# docs/performance.md), which docs/fidelity.md has not measured yet.
+PACK_LOCAL_LEVEL = 0.0
 # The deposit only has to give a random dense heap, not accurate contact forces: its contacts
 # are solved to this tolerance at most, in this many sweeps at most (a falling heap of 5000
 # discs otherwise takes the full solver.max_iter every step).
@@ -111,7 +115,7 @@ def deposit_discs(radius: np.ndarray, grain_area: float, config: Config,
     params = step_parameters(config, gravity=(0.0, -g), overlap_relaxation=PACK_OVERLAP_RELAXATION,
                              criterion=PACK_CRITERION, tol=max(config.solver.tol, DEPOSIT_TOL),
                              max_iter=min(config.solver.max_iter, DEPOSIT_MAX_ITER),
-                             local_refresh=PACK_LOCAL_REFRESH)
+                             local_refresh=PACK_LOCAL_REFRESH, local_level=PACK_LOCAL_LEVEL)
     engine = Engine(discs, walls, params)
     target = config.compaction.target_solid_fraction
     rest = REST_ENERGY * g * radius.size * float(np.mean(discs.mass))
