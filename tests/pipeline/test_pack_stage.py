@@ -215,6 +215,17 @@ def test_same_seed_same_packing_other_seed_another(packed_run, tmp_path):
         assert not np.array_equal(a["bodies/center"][()], c["bodies/center"][()])
 
 
+def test_the_load_stages_solver_keys_do_not_change_the_packing(packed_run, tmp_path):
+    """The pack solves to its own tolerances with the impulse test and full sweeps
+    (stages.deposit PACK_CRITERION, PACK_LOCAL_LEVEL), whatever the config asks of the load."""
+    config = write_config(tmp_path / "tiny.yaml")
+    assert invoke("pack", config, "--out", tmp_path / "other", "--set", "solver.local_level=0",
+                  "--set", "solver.criterion=velocity").exit_code == 0
+    with h5py.File(packed_run / "pack.h5") as a, h5py.File(tmp_path / "other" / "pack.h5") as b:
+        for name in ("center", "angle", "vertices"):
+            assert np.array_equal(a["bodies"][name][()], b["bodies"][name][()]), name
+
+
 def test_unreachable_target_stops_as_jammed_with_the_fraction_reached(tmp_path):
     """Beyond the jamming point the walls press grains they cannot move: the message says
     jammed, names the φ reached and the keys to change; exit code 1, no file."""
