@@ -8,9 +8,12 @@ from granfrac.io.load import read_load
 
 def test_persistent_contacts_give_the_series_of_the_every_step_narrow_phase(loaded_run,
                                                                            tmp_path):
-    """The tiny sample loaded again with ``contact.refresh_distance = 0`` (a narrow phase at
-    every step) against the default run (kept contacts, refreshed every 1e-4 d of motion, off
-    by second-order terms in between).
+    """The tiny sample loaded with ``contact.refresh_distance = 0`` (a narrow phase at every
+    step) against the default (kept contacts, refreshed every 1e-4 d of motion, off by
+    second-order terms in between), both with full sweeps (``solver.local_level = 0``). With
+    local sweeps in both, each solve reaches the stop test by a path that depends on the sweep
+    before, and the elastic branches differed by 2e-4 of the peak (measured): the solver's
+    noise, not the kept contacts' error, which this test bounds.
 
     On the elastic branch, before the first breakage, the wall stresses agree within 1e-4 of
     the peak stress (measured: 3e-5, the solver's tolerance being 1e-4 of the impulses). The
@@ -18,12 +21,15 @@ def test_persistent_contacts_give_the_series_of_the_every_step_narrow_phase(load
     of breakage is a fast event that amplifies any difference (measured: 4% of the peak at one
     record of a burst on the bottom wall), so after the first burst only the peak is compared.
     """
-    every_step = tmp_path / "every_step"
-    result = invoke("load", loaded_run, "--out", every_step, "--set",
-                    "contact.refresh_distance=0")
-    assert result.exit_code == 0, result.output
-    kept = read_load(loaded_run / "load.h5").series
-    full = read_load(every_step / "load.h5").series
+    runs = {}
+    for name, changes in (("kept", []), ("every_step", ["contact.refresh_distance=0"])):
+        runs[name] = tmp_path / name
+        options = [item for change in ["solver.local_level=0", *changes]
+                   for item in ("--set", change)]
+        result = invoke("load", loaded_run, "--out", runs[name], *options)
+        assert result.exit_code == 0, result.output
+    kept = read_load(runs["kept"] / "load.h5").series
+    full = read_load(runs["every_step"] / "load.h5").series
     n = min(len(kept["strain"]), len(full["strain"]))
     np.testing.assert_array_equal(kept["strain"][:n], full["strain"][:n])
     peak = int(np.argmax(full["stress_top"]))
