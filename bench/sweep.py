@@ -40,7 +40,7 @@ def caught_problem(run_dir: Path, warmup: int) -> tuple:
 
     def catch(*args):
         caught["args"] = args
-        caught["copies"] = [_copy(a) for a in args]
+        caught["copies"] = [copied(a) for a in args]
         return solve(*args)
 
     engine_module.solve_interactions = catch
@@ -49,7 +49,8 @@ def caught_problem(run_dir: Path, warmup: int) -> tuple:
     return caught["args"], caught["copies"]
 
 
-def _copy(value):
+def copied(value):
+    """A copy of a solver argument: an array, an interaction record of arrays, or a scalar."""
     if isinstance(value, np.ndarray):
         return value.copy()
     if isinstance(value, tuple):  # an interaction record
@@ -57,7 +58,8 @@ def _copy(value):
     return value
 
 
-def _restore(args, copies) -> None:
+def restore(args, copies) -> None:
+    """Write the copies back into the solver's arguments, in place."""
     for arg, saved in zip(args, copies):
         if isinstance(arg, np.ndarray):
             arg[...] = saved
@@ -78,7 +80,7 @@ def main() -> None:
         _local_level, scratch = problem
     best = np.inf
     for _ in range(args.repeat):
-        _restore(problem, copies)
+        restore(problem, copies)
         start = time.perf_counter()
         engine_module.solve_interactions(v, inv_m, contacts, n_contacts, bonds, 0.0, args.sweeps,
                                          implicit, criterion, floor2, 0.0, scratch)

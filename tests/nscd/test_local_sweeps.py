@@ -5,6 +5,7 @@ full sweep may stop the solve, so the stop test means what it means without them
 import numpy as np
 
 from granfrac.nscd.blocks import N_GROUPS
+from granfrac.nscd.solver import FULL_FIRST
 from granfrac.state import WALL_TOP
 from test_threads import compressed_lattice
 
@@ -39,18 +40,22 @@ def test_without_local_sweeps_every_sweep_visits_every_interaction():
 
 
 def test_a_burst_is_swept_where_it_happens_to_the_same_answer():
-    """The bonds broken in one corner of a sample at rest: the sweeps after the first few visit
-    that corner (measured: 27% of the full sweeps' updates), and the velocities are those of
-    full sweeps within the tolerance. Both solves stop on a full sweep that changed the
-    impulses by at most tol = 1e-6 of their norm; the velocities of both lie within tol of
-    their largest value from a solve to 1e-12 (measured: full sweeps 1.0e-7, local 4.3e-8)."""
+    """The bonds broken in one corner of a sample at rest: after the first FULL_FIRST full
+    sweeps the local ones visit that corner (measured: 5% of the interactions a local sweep, the
+    whole solve 48% of the full sweeps' updates), and the velocities are those of full sweeps
+    within the tolerance. Both solves stop on a full sweep that changed the impulses by at most
+    tol = 1e-6 of their norm; the velocities of both lie within tol of their largest value from a
+    solve to 1e-12 (measured: full sweeps 1.0e-7, local 4.3e-8)."""
     full, full_stats = burst(local_level=0.0)
     local, local_stats = burst(local_level=3.0)
     exact, exact_stats = burst(local_level=0.0, tol=1e-12)
     n = interactions(local)
     assert local_stats.converged and full_stats.converged and exact_stats.converged
-    assert local_stats.updates < 0.5 * local_stats.iterations * n
-    assert local_stats.updates < 0.4 * full_stats.updates
+    # The first FULL_FIRST sweeps and the last are full; the local ones between them.
+    n_local = local_stats.iterations - FULL_FIRST - 1
+    assert n_local > 0
+    assert local_stats.updates - (FULL_FIRST + 1) * n < 0.1 * n * n_local
+    assert local_stats.updates < 0.6 * full_stats.updates
     nb = exact.n_bodies
     scale = np.abs(exact.v[:nb]).max()
     for engine in (full, local):

@@ -43,9 +43,11 @@ IMPULSE = 0
 VELOCITY = 1
 CRITERIA = {"impulse": IMPULSE, "velocity": VELOCITY}
 
-# Local sweeps (solve_interactions): at most this many in a row before a full one, and only
-# while at most this share of the bodies is marked (above it a local sweep costs about what a
-# full one does, and converges less).
+# Local sweeps (solve_interactions): only after this many full sweeps (a step that they solve,
+# as most of a linear branch's are, is swept in full), at most LOCAL_RUN in a row before a full
+# one, and only while at most LOCAL_SHARE of the bodies is marked (above it a local sweep costs
+# about what a full one does, and converges less).
+FULL_FIRST = 3
 LOCAL_RUN = 30
 LOCAL_SHARE = 0.5
 
@@ -81,12 +83,12 @@ def solve_interactions(v, inv_m, contacts, n_contacts, bonds, tol, max_iter, imp
 
     Local sweeps (local_level > 0, docs/model.md): a sweep marks the bodies of every
     interaction whose impulse it changed by more than local_level × tol × rms(r) (rms over the
-    swept interactions, from the last full sweep or the warm start). After a full sweep that
-    leaves at most LOCAL_SHARE of the bodies marked, the next sweeps visit only the
-    interactions with a marked body, until their change is below tol or LOCAL_RUN of them have
-    run; then a full sweep, which alone may stop the solve. So the stop test is the one of a
-    full sweep, while the sweeps of a local burst of breakage cost the part of the sample that
-    moves. local_level = 0: every sweep is full.
+    swept interactions, from the last full sweep or the warm start). Once FULL_FIRST full
+    sweeps have not solved the step, after a full sweep that leaves at most LOCAL_SHARE of the
+    bodies marked, the next sweeps visit only the interactions with a marked body, until their
+    change is below tol or LOCAL_RUN of them have run; then a full sweep, which alone may stop
+    the solve. So the stop test is the one of a full sweep, while the sweeps of a local burst
+    of breakage cost the part of the sample that moves. local_level = 0: every sweep is full.
     """
     n_bonds = bonds.start[N_GROUPS]
     n_interactions = n_contacts + (n_bonds if implicit_bonds else 0)
@@ -96,6 +98,8 @@ def solve_interactions(v, inv_m, contacts, n_contacts, bonds, tol, max_iter, imp
     marks_in = scratch.marks[0]
     marks_out = scratch.marks[1]
     marks_out[:] = 0
+    marking = local_level > 0.0
+    n_free = _free_rows(inv_m) if marking else 0
     level2 = _mark_level2(local_level, tol, norm2, n_interactions)
     local = False
     n_local = 0
@@ -113,7 +117,6 @@ def solve_interactions(v, inv_m, contacts, n_contacts, bonds, tol, max_iter, imp
                              marks_in, marks_out, level2, local)
         _sweep_group(SHARED, contacts, bonds, implicit_bonds, v, inv_m, sums, marks_in,
                      marks_out, level2, local)
-        squared_change = sums[0, 0] + sums[1, 0] + sums[2, 0]
         updates += int(sums[0, 2] + sums[1, 2] + sums[2, 2])
         if not local:
             norm2 = sums[0, 1] + sums[1, 1] + sums[2, 1]
@@ -121,6 +124,7 @@ def solve_interactions(v, inv_m, contacts, n_contacts, bonds, tol, max_iter, imp
             squared_change, squared_norm = _velocity_change(v, scratch.v_before, inv_m)
             squared_norm += floor2
         else:
+            squared_change = sums[0, 0] + sums[1, 0] + sums[2, 0]
             squared_norm = norm2
         sweep_change = np.sqrt(squared_change / squared_norm) if squared_norm > 0.0 else 0.0
         if not local:
@@ -131,10 +135,13 @@ def solve_interactions(v, inv_m, contacts, n_contacts, bonds, tol, max_iter, imp
             n_local = 0
         else:
             n_local += 1
-        marked_share = _unmark_fixed(marks_out, inv_m)
-        # Local next while few bodies move, until the local sweeps have converged; the last
-        # sweep is a full one, whose change is returned.
-        local = (local_level > 0.0 and marked_share <= LOCAL_SHARE and n_local < LOCAL_RUN
+        if not marking:
+            continue
+        marked_share = _unmark_fixed(marks_out, inv_m) / max(n_free, 1)
+        # Local next, once the first full sweeps have not solved the step, while few bodies
+        # move, until the local sweeps have converged; the last sweep is a full one, whose
+        # change is returned.
+        local = (sweep >= FULL_FIRST and marked_share <= LOCAL_SHARE and n_local < LOCAL_RUN
                  and not (local and sweep_change <= tol) and sweep + 1 < max_iter)
         marks_in, marks_out = marks_out, marks_in
         marks_out[:] = 0
@@ -162,18 +169,26 @@ def _mark_level2(local_level, tol, norm2, n_interactions):
 
 
 @njit(cache=True)
-def _unmark_fixed(marks, inv_m):
-    """Unmark the rows whose velocity no sweep changes (walls: infinite mass and inertia),
-    which their interactions marked; return the share of the other rows that are marked."""
-    n_marked = 0
+def _free_rows(inv_m):
+    """The rows whose velocity the sweeps change (not walls: infinite mass and inertia)."""
     n_free = 0
+    for b in range(inv_m.shape[0]):
+        if inv_m[b, 0] != 0.0 or inv_m[b, 2] != 0.0:
+            n_free += 1
+    return n_free
+
+
+@njit(cache=True)
+def _unmark_fixed(marks, inv_m):
+    """Unmark the rows that are not free (``_free_rows``), which their interactions marked;
+    return the number of rows left marked."""
+    n_marked = 0
     for b in range(marks.shape[0]):
         if inv_m[b, 0] == 0.0 and inv_m[b, 2] == 0.0:
             marks[b] = 0
         else:
-            n_free += 1
             n_marked += marks[b]
-    return n_marked / max(n_free, 1)
+    return n_marked
 
 
 @njit(cache=True, parallel=True)
