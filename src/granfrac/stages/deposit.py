@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from granfrac.config import Config
+from granfrac.config import Config, Solver
 from granfrac.geometry.polygon import bodies_from_discs
 from granfrac.nscd.engine import Engine, step_parameters
 from granfrac.progress import Progress
@@ -42,10 +42,10 @@ PACK_CRITERION = "impulse"
 # demo's pack), and their packings, which a trajectory's bits decide, stay the ones that
 # docs/fidelity.md measured.
 PACK_LOCAL_REFRESH = False
-# The pack sweeps in full whatever solver.local_level (a load key), for the same reason: local
-# sweeps make every config a new packing (the paper's packs in 220 s instead of 351 s with them,
-# docs/performance.md), which docs/fidelity.md has not measured yet.
-PACK_LOCAL_LEVEL = 0.0
+# The pack's local sweeps (nscd.solver) are those of the default solver.local_level, whatever
+# the config's (a load key): the same config packs the same grains either way. The mixing's
+# elastic shocks are local events, whose sweeps cost half as much with them (docs/performance.md).
+PACK_LOCAL_LEVEL = Solver.model_fields["local_level"].default
 # The deposit only has to give a random dense heap, not accurate contact forces: its contacts
 # are solved to this tolerance at most, in this many sweeps at most (a falling heap of 5000
 # discs otherwise takes the full solver.max_iter every step).
