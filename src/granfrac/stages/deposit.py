@@ -39,8 +39,7 @@ PACK_OVERLAP_RELAXATION = 0.1
 PACK_CRITERION = "impulse"
 # The pack's phases refresh all contacts at once (Engine.local_refresh off): they are fast (the
 # narrow phase runs at nearly every step anyway; refreshing pairs one by one saved 2% of the
-# demo's pack), and their packings, which a trajectory's bits decide, stay the ones that
-# docs/fidelity.md measured.
+# demo's pack, not worth a new packing of every config: a trajectory's bits decide it).
 PACK_LOCAL_REFRESH = False
 # The pack's local sweeps (nscd.solver) are those of the default solver.local_level, whatever
 # the config's (a load key): the same config packs the same grains either way. The mixing's
