@@ -216,8 +216,9 @@ def test_same_seed_same_packing_other_seed_another(packed_run, tmp_path):
 
 
 def test_the_load_stages_solver_keys_do_not_change_the_packing(packed_run, tmp_path):
-    """The pack solves to its own tolerances with the impulse test and full sweeps
-    (stages.deposit PACK_CRITERION, PACK_LOCAL_LEVEL), whatever the config asks of the load."""
+    """The pack solves to its own tolerances with the impulse test and the default local
+    sweeps (stages.deposit PACK_CRITERION, PACK_LOCAL_LEVEL), whatever the config asks of the
+    load (here full sweeps and the velocity test)."""
     config = write_config(tmp_path / "tiny.yaml")
     assert invoke("pack", config, "--out", tmp_path / "other", "--set", "solver.local_level=0",
                   "--set", "solver.criterion=velocity").exit_code == 0
