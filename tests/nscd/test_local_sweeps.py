@@ -60,3 +60,18 @@ def test_a_burst_is_swept_where_it_happens_to_the_same_answer():
     scale = np.abs(exact.v[:nb]).max()
     for engine in (full, local):
         assert np.abs(engine.v[:nb] - exact.v[:nb]).max() <= 1e-6 * scale
+
+
+def test_a_step_that_the_first_full_sweeps_solve_is_swept_in_full():
+    """Local sweeps start after FULL_FIRST full sweeps: a step that they solve (the compressed
+    lattice at tol = 1e-2: three sweeps, as most of a linear branch's steps take) visits every
+    interaction at every sweep, as without local sweeps."""
+    engine = compressed_lattice()
+    for _ in range(WARMUP):
+        engine.step()
+    engine.params.tol = 1e-2
+    assert engine.params.local_level > 0.0
+    for _ in range(3):
+        stats = engine.step()
+        assert stats.converged and 1 < stats.iterations <= FULL_FIRST
+        assert stats.updates == stats.iterations * interactions(engine)
