@@ -23,9 +23,7 @@ from granfrac.nscd.blocks import N_GROUPS
 from granfrac.progress import null_progress
 from granfrac.stages.labtests import drive_walls
 from granfrac.stages.load import Test, load_scene, resume_state
-from sweep import copied, restore
-
-LOCAL_LEVEL = 10  # the solver's argument that takes solver.local_level
+from sweep import by_name, copied, restore
 
 
 def main() -> None:
@@ -52,13 +50,13 @@ def main() -> None:
 
     def solve_each_way(*problem):
         saved = [copied(a) for a in problem]
-        interactions.append(problem[3] + problem[4].start[N_GROUPS])
+        named = by_name(problem)
+        interactions.append(named["n_contacts"] + named["bonds"].start[N_GROUPS])
         for level in levels + levels[::-1]:
             restore(problem, saved)
-            variant = list(problem)
-            variant[LOCAL_LEVEL] = level
+            variant = by_name(problem) | dict(local_level=level)
             start = time.perf_counter()
-            sweeps, _change, updates = solve(*variant)
+            sweeps, _change, updates = solve(*variant.values())
             total = totals[level]
             total[0] += time.perf_counter() - start
             total[1] += sweeps

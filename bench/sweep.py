@@ -14,12 +14,14 @@ used, so the same script times an older engine of the same solver signature
 from __future__ import annotations
 
 import argparse
+import inspect
 import time
 from pathlib import Path
 
 import numpy as np
 
 import granfrac.nscd.engine as engine_module
+import granfrac.nscd.solver as solver
 from granfrac.progress import null_progress
 from granfrac.stages.labtests import drive_walls
 from granfrac.stages.load import Test, load_scene, resume_state
@@ -49,6 +51,13 @@ def caught_problem(run_dir: Path, warmup: int) -> tuple:
     return caught["args"], caught["copies"]
 
 
+def by_name(problem: tuple) -> dict:
+    """The solver's arguments of a caught problem by parameter name (``solve_interactions``'s
+    signature), so that a script changes one of them without counting positions."""
+    names = inspect.signature(solver.solve_interactions.py_func).parameters
+    return dict(zip(names, problem))
+
+
 def copied(value):
     """A copy of a solver argument: an array, an interaction record of arrays, or a scalar."""
     if isinstance(value, np.ndarray):
@@ -76,15 +85,14 @@ def main() -> None:
     parser.add_argument("--warmup", type=int, default=30)
     args = parser.parse_args()
     problem, copies = caught_problem(args.run_dir, args.warmup)
-    v, inv_m, contacts, n_contacts, bonds, _tol, _max_iter, implicit, criterion, floor2, \
-        _local_level, scratch = problem
+    arguments = by_name(problem) | dict(tol=0.0, max_iter=args.sweeps, local_level=0.0)
     best = np.inf
     for _ in range(args.repeat):
         restore(problem, copies)
         start = time.perf_counter()
-        engine_module.solve_interactions(v, inv_m, contacts, n_contacts, bonds, 0.0, args.sweeps,
-                                         implicit, criterion, floor2, 0.0, scratch)
+        engine_module.solve_interactions(*arguments.values())
         best = min(best, time.perf_counter() - start)
+    n_contacts, bonds = arguments["n_contacts"], arguments["bonds"]
     n = n_contacts + bonds.i.shape[0]
     per_sweep = best / args.sweeps
     print(f"{n_contacts} contacts, {bonds.i.shape[0]} cohesive interactions: "

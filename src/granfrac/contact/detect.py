@@ -14,11 +14,15 @@ the list again (``detect_contacts`` with a refresh mask).
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
-from numba import njit, prange
+from numba import NumbaPerformanceWarning, njit, prange
 
 from granfrac.contact.narrow import (collide_discs, collide_polygon_disc, collide_polygons,
                                      collide_wall_disc, collide_wall_polygon)
+from granfrac.nscd.energy import ENERGY_SLICES as PAIR_SLICES
+from granfrac.nscd.energy import slice_bounds
 from granfrac.state import DISC
 
 
@@ -60,6 +64,34 @@ def _collide(a, b, n_bodies, kind, q, radius_bound, vertex_offsets, world_vertic
     return collide_polygons(va, vb, alert, gap, normal, point, feature)
 
 
+# _collide_marked has no parallel loop: Numba says so once, when it compiles it.
+warnings.filterwarnings("ignore", r"(?s).*def _collide_marked\(", NumbaPerformanceWarning)
+
+
+@njit(cache=True, parallel=True)
+def _collide_marked(first, last, pair_i, pair_j, n_bodies, kind, q, radius_bound,
+                    vertex_offsets, world_vertices, wall_normal, alert, refresh, gap, normal,
+                    point, feature, count):
+    """The narrow phase of the pairs first:last with a row marked in refresh: the points of
+    pair p into slots 2p, 2p + 1 of gap, normal, point and feature, their number into count[p]
+    (the other pairs' slots and counts are left as they are).
+
+    One serial kernel that the parallel drivers call once per slice of the pairs: the narrow
+    phase, inlined here, is compiled once (75 s) instead of in each driver's parallel loop
+    (two minutes each). ``parallel=True`` without a parallel loop still runs Numba's parallel
+    pipeline, whose code is that of the loops' bodies; without it the narrow phase ran 13%
+    slower (docs/performance.md).
+    """
+    for p in range(first, last):
+        a = pair_i[p]
+        b = pair_j[p]
+        if refresh[a] or refresh[b]:
+            s = 2 * p
+            count[p] = _collide(a, b, n_bodies, kind, q, radius_bound, vertex_offsets,
+                                world_vertices, wall_normal, alert, gap[s:s + 2], normal[s],
+                                point[s:s + 2], feature[s:s + 2])
+
+
 @njit(cache=True, inline="always")
 def _kept(p, slot_feature, slot_gap, slot_normal, slot_point, gap, normal, point, feature):
     """The kept points of pair p from its slots (a prefix of 2p, 2p + 1): their count."""
@@ -98,18 +130,17 @@ def detect_contacts(pair_i, pair_j, n_pairs, n_bodies, kind, q, radius_bound, ve
     own pair's two slots 2p, 2p + 1 of the outputs; a serial pass then packs the contacts in pair
     order (a contact only ever moves down, onto slots already read).
     """
-    for p in prange(n_pairs):
-        s = 2 * p
-        a = pair_i[p]
-        b = pair_j[p]
-        if refresh[a] or refresh[b]:
-            pair_count[p] = _collide(a, b, n_bodies, kind, q, radius_bound, vertex_offsets,
-                                     world_vertices, wall_normal, alert, c_gap[s:s + 2],
-                                     c_normal[s], c_point[s:s + 2], c_feature[s:s + 2])
-        else:
-            pair_count[p] = _kept(p, slot_feature, slot_gap, slot_normal, slot_point,
-                                  c_gap[s:s + 2], c_normal[s:s + 2], c_point[s:s + 2],
-                                  c_feature[s:s + 2])
+    for slice_ in prange(PAIR_SLICES):
+        first, last = slice_bounds(slice_, n_pairs)
+        for p in range(first, last):
+            if not (refresh[pair_i[p]] or refresh[pair_j[p]]):
+                s = 2 * p
+                pair_count[p] = _kept(p, slot_feature, slot_gap, slot_normal, slot_point,
+                                      c_gap[s:s + 2], c_normal[s:s + 2], c_point[s:s + 2],
+                                      c_feature[s:s + 2])
+        _collide_marked(first, last, pair_i, pair_j, n_bodies, kind, q, radius_bound,
+                        vertex_offsets, world_vertices, wall_normal, alert, refresh, c_gap,
+                        c_normal, c_point, c_feature, pair_count)
     n_contacts = 0
     for p in range(n_pairs):
         a = pair_i[p]
@@ -163,16 +194,13 @@ def refresh_contacts(pair_i, pair_j, n_pairs, n_bodies, kind, q, radius_bound, v
     are scratch; the outputs are fields of ContactArrays (nscd.interactions). A new point keeps
     the impulse of the pair's old point with its feature id, else starts from zero.
     """
-    for p in prange(n_pairs):
-        a = pair_i[p]
-        b = pair_j[p]
-        fresh_count[p] = pair_points[p]
-        if refresh[a] or refresh[b]:
-            s = 2 * p
-            fresh_count[p] = _collide(a, b, n_bodies, kind, q, radius_bound, vertex_offsets,
-                                      world_vertices, wall_normal, alert, fresh_gap[s:s + 2],
-                                      fresh_normal[s], fresh_point[s:s + 2],
-                                      fresh_feature[s:s + 2])
+    for slice_ in prange(PAIR_SLICES):
+        first, last = slice_bounds(slice_, n_pairs)
+        for p in range(first, last):
+            fresh_count[p] = pair_points[p]
+        _collide_marked(first, last, pair_i, pair_j, n_bodies, kind, q, radius_bound,
+                        vertex_offsets, world_vertices, wall_normal, alert, refresh, fresh_gap,
+                        fresh_normal, fresh_point, fresh_feature, fresh_count)
     for p in range(n_pairs):
         if fresh_count[p] != pair_points[p]:
             return False

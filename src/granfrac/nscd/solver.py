@@ -101,7 +101,9 @@ def solve_interactions(v, inv_m, contacts, n_contacts, bonds, tol, max_iter, imp
     marking = local_level > 0.0
     n_free = _free_rows(inv_m) if marking else 0
     level2 = _mark_level2(local_level, tol, norm2, n_interactions)
-    local = False
+    # np.bool_ and np.int64 below: one type for each argument of the sweeps, so that Numba
+    # compiles them once (a literal False or 2, or prange's unsigned index, is a type of its own).
+    local = np.bool_(False)
     n_local = 0
     change = 0.0
     updates = 0
@@ -115,8 +117,8 @@ def solve_interactions(v, inv_m, contacts, n_contacts, bonds, tol, max_iter, imp
             for block in range(N_BLOCKS):
                 _sweep_group(block, contacts, bonds, implicit_bonds, v, inv_m, sums,
                              marks_in, marks_out, level2, local)
-        _sweep_group(SHARED, contacts, bonds, implicit_bonds, v, inv_m, sums, marks_in,
-                     marks_out, level2, local)
+        _sweep_group(np.int64(SHARED), contacts, bonds, implicit_bonds, v, inv_m, sums,
+                     marks_in, marks_out, level2, local)
         updates += int(sums[0, 2] + sums[1, 2] + sums[2, 2])
         if not local:
             norm2 = sums[0, 1] + sums[1, 1] + sums[2, 1]
@@ -196,7 +198,7 @@ def _sweep_blocks_in_parallel(contacts, bonds, implicit_bonds, v, inv_m, sums, m
                               marks_out, level2, local):
     """The two blocks' passes at once (they share no body: nscd.blocks)."""
     for block in prange(N_BLOCKS):
-        _sweep_group(block, contacts, bonds, implicit_bonds, v, inv_m, sums, marks_in,
+        _sweep_group(np.int64(block), contacts, bonds, implicit_bonds, v, inv_m, sums, marks_in,
                      marks_out, level2, local)
 
 
