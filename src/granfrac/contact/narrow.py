@@ -203,10 +203,11 @@ def _clip_manifold(ref, inc, face, ref_is_b, need_support, alert, gap, normal, p
 
 @njit(cache=True, inline="always")
 def _face_manifold(va, vb, fa, fb, ref_is_b, need_support, alert, gap, normal, point, feature):
-    """The manifold on A's face fa, or on B's face fb if ``ref_is_b``."""
-    if ref_is_b:
-        return _clip_manifold(vb, va, fb, True, need_support, alert, gap, normal, point, feature)
-    return _clip_manifold(va, vb, fa, False, need_support, alert, gap, normal, point, feature)
+    """The manifold on A's face fa, or on B's face fb if ``ref_is_b``. One call site: the
+    clipping is inlined once here, not once per reference body (Numba's compile time)."""
+    ref, inc, face = (vb, va, fb) if ref_is_b else (va, vb, fa)
+    return _clip_manifold(ref, inc, face, ref_is_b, need_support, alert, gap, normal, point,
+                          feature)
 
 
 @njit(cache=True, inline="always")
