@@ -4,7 +4,7 @@ VENV := .venv
 PYTHON := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: .venv test test-slow test-all bench lint demo
+.PHONY: .venv test test-slow test-all bench lint demo clean-cache
 
 # The virtualenv, (re)installed whenever pyproject.toml changes.
 .venv: $(STAMP)
@@ -34,6 +34,12 @@ lint: .venv
 	$(PYTHON) -m compileall -q src tests
 	@if $(PYTHON) -m pyflakes --version >/dev/null 2>&1; then $(PYTHON) -m pyflakes src tests; \
 	else echo "pyflakes not installed: skipped"; fi
+
+# Numba's compiled kernels (cache=True, in __pycache__ beside the sources). A kernel's cache
+# entry follows its own file only: after editing a module whose kernels another one inlines or
+# calls (contact/narrow.py into contact/detect.py), empty it, or the old code runs on.
+clean-cache:
+	find src bench tests -name __pycache__ -type d -prune -exec rm -rf {} +
 
 demo: .venv
 	$(VENV)/bin/granfrac run configs/demo.yaml
