@@ -21,32 +21,19 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def compile_listener(listener_base):
-    """A listener of Numba's compile events (a subclass of ``listener_base``, Numba's
-    ``event.Listener``, imported once the cache folder is set): seconds and compilations per
-    kernel name."""
-
-    class CompileTimes(listener_base):
-        def __init__(self):
-            self.seconds = defaultdict(float)
-            self.count = Counter()
-            self._started = {}
-
-        def on_start(self, event):
-            self._started[self._key(event)] = time.perf_counter()
-
-        def on_end(self, event):
-            started = self._started.pop(self._key(event), None)
-            if started is not None:
-                name = event.data["dispatcher"].py_func.__qualname__
-                self.seconds[name] += time.perf_counter() - started
-                self.count[name] += 1
-
-        @staticmethod
-        def _key(event):
-            return id(event.data["dispatcher"]), str(event.data["args"])
-
-    return CompileTimes()
+def compile_seconds(recorded) -> tuple[dict, Counter]:
+    """(seconds, compilations) per kernel name from Numba's recorded compile events, a list of
+    (time, event) in order: each compilation from its start to its end event."""
+    seconds, count, started = defaultdict(float), Counter(), {}
+    for moment, event in recorded:
+        key = id(event.data["dispatcher"]), str(event.data["args"])
+        if event.is_start:
+            started[key] = moment
+        elif key in started:
+            name = event.data["dispatcher"].py_func.__qualname__
+            seconds[name] += moment - started.pop(key)
+            count[name] += 1
+    return seconds, count
 
 
 def main() -> None:
@@ -66,22 +53,22 @@ def main() -> None:
         from granfrac.stages.labtests import drive_walls
         from granfrac.stages.load import load_scene
 
-        times = compile_listener(event.Listener)
-        event.register("numba:compile", times)
         start = time.perf_counter()
-        config = load_config(ROOT / "configs" / "demo.yaml", [f"particles.n={args.grains}"])
-        run_dir = Path(work) / "run"
-        pack.run(config, run_dir, null_progress)
-        bond.run(run_dir, null_progress)
-        scene = load_scene(run_dir, null_progress, [])
-        drive_walls(scene.engine, scene.config.loading.velocity)
-        for _ in range(args.steps):
-            scene.engine.step()
+        with event.install_recorder("numba:compile") as recorder:
+            config = load_config(ROOT / "configs" / "demo.yaml", [f"particles.n={args.grains}"])
+            run_dir = Path(work) / "run"
+            pack.run(config, run_dir, null_progress)
+            bond.run(run_dir, null_progress)
+            scene = load_scene(run_dir, null_progress, [])
+            drive_walls(scene.engine, scene.config.loading.velocity)
+            for _ in range(args.steps):
+                scene.engine.step()
         total = time.perf_counter() - start
+    seconds, count = compile_seconds(recorder.buffer)
     print(f"pack, bond and {args.steps} loading steps of {args.grains} grains with an empty "
           f"cache: {total:.1f} s")
-    for name, seconds in sorted(times.seconds.items(), key=lambda item: -item[1])[:args.top]:
-        print(f"  {seconds:7.1f} s  {times.count[name]:3d} x  {name}")
+    for name, kernel_seconds in sorted(seconds.items(), key=lambda item: -item[1])[:args.top]:
+        print(f"  {kernel_seconds:7.1f} s  {count[name]:3d} x  {name}")
 
 
 if __name__ == "__main__":

@@ -77,10 +77,10 @@ def _collide_marked(first, last, pair_i, pair_j, n_bodies, kind, q, radius_bound
     (the other pairs' slots and counts are left as they are).
 
     One serial kernel that the parallel drivers call once per slice of the pairs: the narrow
-    phase, inlined here, is compiled once (75 s) instead of in each driver's parallel loop
-    (two minutes each). ``parallel=True`` without a parallel loop still runs Numba's parallel
-    pipeline, whose code is that of the loops' bodies; without it the narrow phase ran 13%
-    slower (docs/performance.md).
+    phase, inlined here, is compiled once (39 s, bench/compile.py) instead of in each
+    driver's parallel loop (about 100 s each). ``parallel=True`` without a parallel loop still
+    runs Numba's parallel pipeline, whose code is that of the loops' bodies; without it the
+    narrow phase ran 13–15% slower (docs/performance.md).
     """
     for p in range(first, last):
         a = pair_i[p]
