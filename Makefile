@@ -14,14 +14,19 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m pip install -e '.[test]'
 	touch $(STAMP)
 
+# The tests run in TEST_WORKERS processes (pytest-xdist), each test on the first one free: most
+# of a fresh clone's test time is Numba compiling, on one core per process.
+TEST_WORKERS ?= 2
+PYTEST := $(VENV)/bin/pytest -q -n $(TEST_WORKERS) --dist worksteal
+
 test: .venv
-	$(VENV)/bin/pytest -m "not slow" -q
+	$(PYTEST) -m "not slow"
 
 test-slow: .venv
-	$(VENV)/bin/pytest -m slow -q
+	$(PYTEST) -m slow
 
 test-all: .venv
-	$(VENV)/bin/pytest -q
+	$(PYTEST)
 
 bench: .venv
 	@for script in bench/*.py; do \

@@ -3,6 +3,7 @@ stops with exit code 1 and a message naming the step and the cause, keeps its la
 and, the cause removed, resumes to the series of an uninterrupted run. Also: steps that hit
 ``solver.max_iter`` are counted, and a warning says when they are too many."""
 
+import signal
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -15,7 +16,7 @@ from granfrac.io.load import read_load
 from granfrac.io.pack import read_pack
 from granfrac.nscd import engine as engine_module
 from granfrac.report.summary import summarize
-from granfrac.stages import load as load_stage
+from granfrac.stages import interrupt, load as load_stage
 from granfrac.stages.guards import check_step
 
 CHECKPOINT_EVERY = 200
@@ -184,3 +185,33 @@ def test_a_converged_run_counts_no_such_step_and_does_not_warn(reference):
     assert all(reference.trace.converged)
     assert read_load(reference.run / "load.h5").attrs["non_converged_steps"] == 0
     assert max_iter_warnings(reference.output) == []
+
+
+def test_a_signal_during_a_checkpoint_write_is_written_at_the_next_step(reference, tmp_path):
+    """SIGINT that comes while a periodic checkpoint is being written (status ``running``): the
+    run takes one more step, writes its checkpoint ``interrupted`` there and exits 130; the
+    resume then ends with the reference's series. (The request is read once per step: read
+    again after the write, it stopped the run with ``running`` on disk.)"""
+    run = with_config(reference.run, tmp_path / "run", SCENE)
+    write = load_stage._write
+    calls = []
+
+    def signalled_write(*args):
+        write(*args)
+        calls.append(args[6])
+        if len(calls) == 1:
+            interrupt._active[-1]._receive(signal.SIGINT, None)
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(load_stage, "_write", signalled_write)
+        result = invoke("load", run)
+    assert result.exit_code == 130, result.output
+    assert calls == ["running", "interrupted"]
+    kept = read_load(run / "load.h5")
+    assert kept.attrs["status"] == "interrupted"
+    assert kept.attrs["stop_reason"] == "SIGINT"
+    assert kept.checkpoint_step == CHECKPOINT_EVERY + 1
+    result = invoke("load", run, "--resume")
+    assert result.exit_code == 0, result.output
+    assert_series_equal(read_load(run / "load.h5").series,
+                        read_load(reference.run / "load.h5").series)

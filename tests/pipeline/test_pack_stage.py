@@ -10,10 +10,11 @@ from scipy import stats
 from shapely.geometry import Polygon
 
 from conftest import invoke, write_config
+from physics.scenes import engine as scene_engine, floor
 from granfrac.cohesion.network import delaunay_pairs, interior_mask
-from granfrac.config import load_config
+from granfrac.config import Config, load_config
 from granfrac.io.pack import read_pack
-from granfrac.stages import pack
+from granfrac.stages import compaction, pack
 from granfrac.state import WALL_BOTTOM, WALL_LEFT, WALL_RIGHT, WALL_TOP
 
 
@@ -296,3 +297,18 @@ def test_mixing_holds_the_kinetic_energy_it_gave(packed_run):
     assert energies[0] > 0.0
     assert np.allclose(energies, energies[0], rtol=1e-12, atol=0.0)
     assert not engine.v[:engine.n_bodies].any()
+
+
+def test_a_relaxation_stopped_by_a_guard_gives_back_the_overlap_relaxation(monkeypatch):
+    """relax_overlaps sets its own overlap relaxation for its steps: a guard that stops it
+    (an exception out of check_step) must not leave that rate on the engine."""
+    engine = scene_engine([0.5, 0.5], [[0.0, 0.45], [0.95, 0.45]], floor(),
+                          overlap_relaxation=0.05)
+
+    def tripped(*_):
+        raise RuntimeError("guard tripped")
+
+    monkeypatch.setattr(compaction, "check_step", tripped)
+    with pytest.raises(RuntimeError, match="guard tripped"):
+        compaction.relax_overlaps(engine, Config())
+    assert engine.params.overlap_relaxation == 0.05

@@ -249,13 +249,15 @@ def relax_overlaps(engine: Engine, config: Config,
     params = engine.params
     rate, params.overlap_relaxation = params.overlap_relaxation, RELAX_RATE
     overlap = 0.0
-    for _ in range(RELAX_STEPS):
-        stats = engine.step()
-        check_step(engine, stats, config.guards, "relaxation")
-        engine.v[:nb] = 0.0
-        overlap = max(-stats.min_gap, 0.0)
-        heartbeat()
-        if overlap <= RELAXED_OVERLAP:
-            break
-    params.overlap_relaxation = rate
+    try:
+        for _ in range(RELAX_STEPS):
+            stats = engine.step()
+            check_step(engine, stats, config.guards, "relaxation")
+            engine.v[:nb] = 0.0
+            overlap = max(-stats.min_gap, 0.0)
+            heartbeat()
+            if overlap <= RELAXED_OVERLAP:
+                break
+    finally:
+        params.overlap_relaxation = rate
     return overlap

@@ -450,14 +450,18 @@ def _load(parent: Path, progress: Progress, resume: bool, out: Path | None,
                     break
             if step % loading.snapshot_every == 0:
                 test.snapshots.append(_snapshot(engine, test))
-            if step % loading.checkpoint_every == 0 or checkpoints.due() or stop:
+            # Read once: a signal that comes during the write is for the next step's check
+            # (the file just written must not say "running" for a run that then stops).
+            signal_name = _signal_name(stop)
+            if (step % loading.checkpoint_every == 0 or checkpoints.due()
+                    or signal_name):
                 test.wall_time = time.perf_counter() - started
                 _write(path, engine, test, config.to_yaml(), bonded.seed, bonds_path,
-                       "interrupted" if stop else "running", _signal_name(stop),
+                       "interrupted" if signal_name else "running", signal_name,
                        scene.overrides, lab)
                 ours = True
                 checkpoints.written()
-                if stop:
+                if signal_name:
                     raise _interrupted(stop, step, _strain(engine, test), run_dir)
     except SimulationError as err:
         if ours:
