@@ -21,8 +21,7 @@ from numba import NumbaPerformanceWarning, njit, prange
 
 from granfrac.contact.narrow import (collide_discs, collide_polygon_disc, collide_polygons,
                                      collide_wall_disc, collide_wall_polygon)
-from granfrac.nscd.energy import ENERGY_SLICES as PAIR_SLICES
-from granfrac.nscd.energy import slice_bounds
+from granfrac.slices import N_SLICES, slice_bounds
 from granfrac.state import DISC
 
 
@@ -130,7 +129,7 @@ def detect_contacts(pair_i, pair_j, n_pairs, n_bodies, kind, q, radius_bound, ve
     own pair's two slots 2p, 2p + 1 of the outputs; a serial pass then packs the contacts in pair
     order (a contact only ever moves down, onto slots already read).
     """
-    for slice_ in prange(PAIR_SLICES):
+    for slice_ in prange(N_SLICES):
         first, last = slice_bounds(slice_, n_pairs)
         for p in range(first, last):
             if not (refresh[pair_i[p]] or refresh[pair_j[p]]):
@@ -194,7 +193,7 @@ def refresh_contacts(pair_i, pair_j, n_pairs, n_bodies, kind, q, radius_bound, v
     are scratch; the outputs are fields of ContactArrays (nscd.interactions). A new point keeps
     the impulse of the pair's old point with its feature id, else starts from zero.
     """
-    for slice_ in prange(PAIR_SLICES):
+    for slice_ in prange(N_SLICES):
         first, last = slice_bounds(slice_, n_pairs)
         for p in range(first, last):
             fresh_count[p] = pair_points[p]

@@ -23,9 +23,9 @@ import numpy as np
 from numba import njit, prange
 
 from granfrac.nscd.blocks import N_GROUPS
-from granfrac.nscd.energy import ENERGY_SLICES, slice_bounds
 from granfrac.nscd.local import (apply_frame_impulse, frame_delassus, frame_velocity,
                                  rows_to_visit, set_frame)
+from granfrac.slices import N_SLICES, slice_bounds
 
 # Columns of an interaction's constants in sweep order (BondArrays.row_const): its cohesion
 # points in the frames of i and j, rest length, stiffnesses, damping and breakage thresholds.
@@ -186,8 +186,8 @@ def end_bonds(n_intact, b_order, b_delta, b_broken, b_r, q, rot, v_start, v, inv
     """End of step for every intact interaction (the rows of assemble_bonds): its impulse back
     to b_r, new Δ (Δ_n from the cohesion points at the new coordinates q, rot; Δ_t advanced by
     h ū_t, u⁻ (v_start) and u⁺ (v) taken in the start-of-step frame as in the sweep) and the
-    breakage test; and its energies, summed by slice of the rows (nscd.energy) into sums
-    (ENERGY_SLICES, 4): the elastic energy ½ kn Δn² + ½ kt Δt² of those that hold, that energy
+    breakage test; and its energies, summed by slice of the rows (granfrac.slices) into sums
+    (N_SLICES, 4): the elastic energy ½ kn Δn² + ½ kt Δt² of those that hold, that energy
     of those broken now, the work of the dampers over the step, -h C u (u⁺ implicit, u⁻
     explicit) against ū = θ u⁺ + (1 - θ) u⁻ (the energy they take out, nscd.energy), and how
     many broke now.
@@ -197,7 +197,7 @@ def end_bonds(n_intact, b_order, b_delta, b_broken, b_r, q, rot, v_start, v, inv
     that assemble_bonds would compute from them at the start of the next step.
     """
     const = row_const
-    for s in prange(ENERGY_SLICES):
+    for s in prange(N_SLICES):
         elastic = released = damped = 0.0
         n_new = 0
         first, last = slice_bounds(s, n_intact)

@@ -28,9 +28,10 @@ from __future__ import annotations
 from numba import njit, prange
 
 from granfrac.contact.persist import advance_contact
-from granfrac.nscd.energy import ENERGY_SLICES, contact_work, slice_bounds
+from granfrac.nscd.energy import contact_work
 from granfrac.nscd.local import (apply_frame_impulse, frame_delassus, frame_velocity,
                                  rows_to_visit, set_frame)
+from granfrac.slices import N_SLICES, slice_bounds
 
 # Column of a contact row's law that holds its Signorini bound.
 UNMIN = 4
@@ -153,10 +154,10 @@ def end_contacts(n_contacts, c_order, row_ij, row_frame, row_lever, row_r, c_r, 
                  c_point, c_gap, v_start, v, v_mean, theta, h, n_bodies, advance, sums):
     """End of step for every contact (the rows of assemble_contacts): its solved impulse back to
     c_r (in pair order); its work over the step (nscd.energy), summed by slice of the rows
-    into sums (ENERGY_SLICES, 3) as (D_friction, D_shocks, W_walls); and, if ``advance``, its
-    point moved with its bodies for the next step (contact.persist, v_mean the θ-mean
-    velocities). The other arrays are fields of ContactArrays (nscd.interactions)."""
-    for s in prange(ENERGY_SLICES):
+    (granfrac.slices) into sums (N_SLICES, 3) as (D_friction, D_shocks, W_walls); and, if
+    ``advance``, its point moved with its bodies for the next step (contact.persist, v_mean
+    the θ-mean velocities). The other arrays are fields of ContactArrays (nscd.interactions)."""
+    for s in prange(N_SLICES):
         friction = shocks = walls = 0.0
         first, last = slice_bounds(s, n_contacts)
         for k in range(first, last):

@@ -20,28 +20,6 @@ from numba import njit
 from granfrac.nscd.local import frame_velocity
 
 
-# The kernels that sum a step's energies over their rows on two threads sum a fixed number of
-# slices of the rows, each in row order; add_slices then adds the slices in order: the same
-# bits on one thread or two.
-ENERGY_SLICES = 64
-
-
-@njit(cache=True, inline="always")
-def slice_bounds(s, n_rows):
-    """Rows [first, last) of slice s of n_rows."""
-    size = (n_rows + ENERGY_SLICES - 1) // ENERGY_SLICES
-    return s * size, min(n_rows, (s + 1) * size)
-
-
-@njit(cache=True)
-def add_slices(sums, out):
-    """out[m] = Σ_s sums[s, m], the slices in order. sums (ENERGY_SLICES, M), out (M,)."""
-    out[:] = 0.0
-    for s in range(ENERGY_SLICES):
-        for m in range(out.shape[0]):
-            out[m] += sums[s, m]
-
-
 @njit(cache=True, inline="always")
 def contact_work(k, row_ij, row_frame, row_r, v_start, v_end, theta, n_bodies):
     """(D_friction, D_shocks, W_walls) of contact row k over the step just taken."""

@@ -24,12 +24,12 @@ from granfrac.contact.persist import mark_moved
 from granfrac.nscd import bonds as bond_kernels
 from granfrac.nscd.blocks import N_GROUPS, group_interactions, split_bodies
 from granfrac.nscd.contacts import assemble_contacts, end_contacts
-from granfrac.nscd.energy import ENERGY_SLICES, add_slices
 from granfrac.nscd.integrate import (free_velocities, kinetic_energy, update_positions,
                                      update_rotations, world_vertices)
 from granfrac.nscd.interactions import bond_arrays, contact_arrays
 from granfrac.nscd.solver import (CRITERIA, PARALLEL_SWEEP_SIZE, solve_interactions,
                                   sweep_scratch)
+from granfrac.slices import N_SLICES, add_slices
 from granfrac.state import (WALL_BOTTOM, WALL_LEFT, WALL_RIGHT, WALL_TOP, BondSet, Bodies,
                             Walls)
 
@@ -180,9 +180,9 @@ class Engine:
         self._bond_rows_ready = False
         self.n_broken = int(np.count_nonzero(self.bonds.broken))
         self._group_bonds()
-        self._bond_energy_slices = np.zeros((ENERGY_SLICES, 4))
+        self._bond_energy_slices = np.zeros((N_SLICES, 4))
         self._bond_energy = np.zeros(4)
-        self._contact_work_slices = np.zeros((ENERGY_SLICES, 3))
+        self._contact_work_slices = np.zeros((N_SLICES, 3))
         self._contact_work = np.zeros(3)
         self.energy = dict.fromkeys(ENERGY_TERMS, 0.0)
 
