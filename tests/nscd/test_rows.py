@@ -2,9 +2,7 @@
 gives their impulses back; broken cohesive interactions leave the rows."""
 
 import numpy as np
-import pytest
 
-from granfrac.nscd import engine as engine_module
 from granfrac.nscd.blocks import N_GROUPS
 from granfrac.nscd.bonds import DT_MAX, L0, PI_X, PJ_X, assemble_bonds
 from test_threads import compressed_lattice
@@ -50,18 +48,15 @@ def assembled_rows(engine):
     b, p = engine.bond_arrays, engine.params
     n = b.start[N_GROUPS]
     frame, law, r = (np.zeros_like(a) for a in (b.row_frame, b.row_law, b.row_r))
-    assemble_bonds(n, b.order, b.delta, b.r, b.r_prev, p.warm_start_extrapolation, engine.q,
-                   engine.rot, engine.inv_m, p.dt, p.theta, b.row_ij, b.row_const, frame, law, r)
+    assemble_bonds(n, b.order, b.delta, b.r, engine.q, engine.rot, engine.inv_m, p.dt, p.theta,
+                   b.row_ij, b.row_const, frame, law, r)
     return n, frame[:n], law[:n], r[:n]
 
 
-@pytest.mark.parametrize("alpha", [0.0, 0.5])
-def test_the_end_of_a_step_prepares_the_next_steps_bond_rows(alpha):
-    """end_bonds writes the next step's frames, laws and warm starts (extrapolated by α): the
-    very bits of an assembly at the coordinates it leaves, while the grains move, and after
-    interactions break."""
+def test_the_end_of_a_step_prepares_the_next_steps_bond_rows():
+    """end_bonds writes the next step's frames and laws: the very bits of an assembly at the
+    coordinates it leaves, while the grains move, and after interactions break."""
     engine = compressed_lattice()
-    engine.params.warm_start_extrapolation = alpha
     b = engine.bond_arrays
     for step in range(12):
         engine.step()
@@ -74,35 +69,3 @@ def test_the_end_of_a_step_prepares_the_next_steps_bond_rows(alpha):
         np.testing.assert_array_equal(b.row_r[:n], r)
     assert np.abs(engine.v[: engine.n_bodies]).max() > 0.0
     assert n == engine.bonds.n - np.count_nonzero(b.broken)
-
-
-def test_the_warm_start_extrapolates_the_kept_contacts_and_not_the_new_ones(monkeypatch):
-    """At α = ½ a step whose contacts are those of the last one starts its sweeps from
-    r + α (r - r_prev) on the Coulomb cone; one whose contacts the narrow phase has just found
-    (r_prev is not theirs) from r."""
-    alpha = 0.5
-    engine = compressed_lattice()
-    engine.params.warm_start_extrapolation = alpha
-    c = engine.contacts
-    seen = []
-    solve = engine_module.solve_interactions
-
-    def catching(v, inv_m, contacts, nc, *args):
-        rows = c.order[:nc]
-        seen.append((engine.contacts_renewed, c.row_r[:nc].copy(), c.r[rows].copy(),
-                     c.r_prev[rows].copy(), c.mu[rows].copy()))
-        return solve(v, inv_m, contacts, nc, *args)
-
-    monkeypatch.setattr(engine_module, "solve_interactions", catching)
-    for _ in range(30):
-        engine.step()
-    assert {renewed for renewed, *_ in seen} == {True, False}
-    for renewed, warm, r, r_prev, mu in seen:
-        if renewed:
-            np.testing.assert_array_equal(warm, r)
-            continue
-        rn = r[:, 0] + alpha * (r[:, 0] - r_prev[:, 0])
-        rt = r[:, 1] + alpha * (r[:, 1] - r_prev[:, 1])
-        rt = np.where(rn > 0.0, np.minimum(np.maximum(rt, -mu * rn), mu * rn), 0.0)
-        np.testing.assert_array_equal(warm, np.column_stack([np.maximum(rn, 0.0), rt]))
-        assert np.abs(warm - r).max() > 0.0

@@ -117,30 +117,21 @@ def _set_law_row(k, const, xi, yi, xj, yj, length, q, inv_m, h, theta, dn, dt, r
              h * const[k, KT] * dt, row_frame, row_law)
 
 
-@njit(cache=True, inline="always")
-def _warm_start(k, b, b_r, b_r_prev, alpha, row_r):
-    """Row k's warm start: the impulse b_r of interaction b extrapolated by α from the one
-    before, r + α (r - r_prev); r itself when α = 0."""
-    for m in range(2):
-        r = b_r[b, m]
-        row_r[k, m] = r + alpha * (r - b_r_prev[b, m]) if alpha != 0.0 else r
-
-
 @njit(cache=True, parallel=True)
-def assemble_bonds(n_intact, b_order, b_delta, b_r, b_r_prev, alpha, q, rot, inv_m, h, theta,
-                   row_ij, row_const, row_frame, row_law, row_r):
+def assemble_bonds(n_intact, b_order, b_delta, b_r, q, rot, inv_m, h, theta, row_ij, row_const,
+                   row_frame, row_law, row_r):
     """The rows of the intact interactions, in sweep order (order_constants): row k, for
     interaction b_order[k], gets its frame and law (``_set_row``) at coordinates q (rot:
-    (n_rows, 2) cosines and sines of the angles) and its warm start (``_warm_start``).
-    end_bonds writes the same frames, laws and warm starts for the next step, so this runs
-    only when the rows are new (the first step, a new sweep order, a scene changed from
-    outside)."""
+    (n_rows, 2) cosines and sines of the angles) and the impulse it last had (the warm start).
+    end_bonds writes the same frames and laws for the next step, so this runs only when the
+    rows are new (the first step, a new sweep order, a scene changed from outside)."""
     for k in prange(n_intact):
         b = b_order[k]
         xi, yi, xj, yj = _cohesion_points(k, row_ij, row_const, q, rot)
         _set_law_row(k, row_const, xi, yi, xj, yj, _distance(xi, yi, xj, yj), q, inv_m, h,
                      theta, b_delta[b, 0], b_delta[b, 1], row_ij, row_frame, row_law)
-        _warm_start(k, b, b_r, b_r_prev, alpha, row_r)
+        row_r[k, 0] = b_r[b, 0]
+        row_r[k, 1] = b_r[b, 1]
 
 
 @njit(cache=True, parallel=True)
@@ -190,10 +181,10 @@ def sweep_bonds(bonds, first, last, v, inv_m, marks_in, marks_out, level2, local
 
 
 @njit(cache=True, parallel=True)
-def end_bonds(n_intact, b_order, b_delta, b_broken, b_r, b_r_prev, alpha, q, rot, v_start, v,
-              inv_m, h, theta, implicit, row_ij, row_const, row_frame, row_law, row_r, sums):
+def end_bonds(n_intact, b_order, b_delta, b_broken, b_r, q, rot, v_start, v, inv_m, h, theta,
+              implicit, row_ij, row_const, row_frame, row_law, row_r, sums):
     """End of step for every intact interaction (the rows of assemble_bonds): its impulse back
-    to b_r (the one it had to b_r_prev), new Δ (Δ_n from the cohesion points at the new coordinates q, rot; Δ_t advanced by
+    to b_r, new Δ (Δ_n from the cohesion points at the new coordinates q, rot; Δ_t advanced by
     h ū_t, u⁻ (v_start) and u⁺ (v) taken in the start-of-step frame as in the sweep) and the
     breakage test; and its energies, summed by slice of the rows (granfrac.slices) into sums
     (N_SLICES, 4): the elastic energy ½ kn Δn² + ½ kt Δt² of those that hold, that energy
@@ -202,9 +193,8 @@ def end_bonds(n_intact, b_order, b_delta, b_broken, b_r, b_r_prev, alpha, q, rot
     many broke now.
 
     The cohesion points at the new coordinates are those of the next step's frames: the row of
-    an interaction that holds gets its next frame, law and warm start here (``_set_row``,
-    ``_warm_start``), the same numbers that assemble_bonds would compute from them at the start
-    of the next step.
+    an interaction that holds gets its next frame and law here (``_set_row``), the same numbers
+    that assemble_bonds would compute from them at the start of the next step.
     """
     const = row_const
     for s in prange(N_SLICES):
@@ -215,8 +205,6 @@ def end_bonds(n_intact, b_order, b_delta, b_broken, b_r, b_r_prev, alpha, q, rot
             b = b_order[k]
             i = row_ij[k, 0]
             j = row_ij[k, 1]
-            b_r_prev[b, 0] = b_r[b, 0]
-            b_r_prev[b, 1] = b_r[b, 1]
             b_r[b, 0] = row_r[k, 0]
             b_r[b, 1] = row_r[k, 1]
             un1, ut1 = frame_velocity(v, i, j, row_frame, k)
@@ -240,7 +228,6 @@ def end_bonds(n_intact, b_order, b_delta, b_broken, b_r, b_r_prev, alpha, q, rot
                 elastic += energy
                 _set_law_row(k, const, xi, yi, xj, yj, length, q, inv_m, h, theta, dn, dt,
                              row_ij, row_frame, row_law)
-                _warm_start(k, b, b_r, b_r_prev, alpha, row_r)
         sums[s, 0] = elastic
         sums[s, 1] = released
         sums[s, 2] = damped
@@ -249,9 +236,8 @@ def end_bonds(n_intact, b_order, b_delta, b_broken, b_r, b_r_prev, alpha, q, rot
 
 @njit(cache=True)
 def clear_broken(bonds):
-    """Zero the impulses of every broken interaction: they leave the rows
+    """Zero the impulse of every broken interaction: they leave the rows
     (blocks.group_interactions skips them)."""
     for b in range(bonds.i.shape[0]):
         if bonds.broken[b]:
             bonds.r[b, 0] = bonds.r[b, 1] = 0.0
-            bonds.r_prev[b, 0] = bonds.r_prev[b, 1] = 0.0

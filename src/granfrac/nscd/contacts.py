@@ -37,28 +37,12 @@ from granfrac.slices import N_SLICES, slice_bounds
 UNMIN = 4
 
 
-@njit(cache=True, inline="always")
-def extrapolated_contact_impulse(rn, rt, rn_prev, rt_prev, alpha, mu):
-    """The warm start r + α (r - r_prev) of a contact, projected on its Coulomb cone
-    (r_n >= 0, |r_t| <= μ r_n); r itself when α = 0."""
-    if alpha == 0.0:
-        return rn, rt
-    rn = rn + alpha * (rn - rn_prev)
-    rt = rt + alpha * (rt - rt_prev)
-    if rn <= 0.0:
-        return 0.0, 0.0
-    return rn, min(max(rt, -mu * rn), mu * rn)
-
-
 @njit(cache=True, parallel=True)
-def assemble_contacts(n_contacts, c_order, c_i, c_j, c_normal, c_point, c_gap, c_mu, c_r,
-                      c_r_prev, alpha, q, v, inv_m, h, theta, restitution, relaxation, row_ij,
-                      row_frame, row_law, row_r, row_lever):
+def assemble_contacts(n_contacts, c_order, c_i, c_j, c_normal, c_point, c_gap, c_mu, c_r, q, v,
+                      inv_m, h, theta, restitution, relaxation, row_ij, row_frame, row_law,
+                      row_r, row_lever):
     """The rows of the contacts at the start of a step, in sweep order: bodies, frame, Delassus
-    block, μ, Signorini bound and warm-start impulse of contact c_order[k] in row k: its
-    impulse of the last step extrapolated by α from the one before
-    (``extrapolated_contact_impulse``; α = 0 for contacts just found by the narrow phase, whose
-    c_r_prev is not theirs).
+    block, μ, Signorini bound and warm-start impulse of contact c_order[k] in row k.
 
     The fields of a ContactArrays record (nscd.interactions) by name; q, v: (n_rows, 3)
     start-of-step coordinates and velocities; inv_m (n_rows, 3). (A parallel kernel takes
@@ -79,8 +63,8 @@ def assemble_contacts(n_contacts, c_order, c_i, c_j, c_normal, c_point, c_gap, c
         set_frame(row_frame, k, rix, riy, rjx, rjy, c_normal[c, 0], c_normal[c, 1])
         row_law[k, 0], row_law[k, 1], row_law[k, 2] = frame_delassus(inv_m, i, j, row_frame, k)
         row_law[k, 3] = c_mu[c]
-        row_r[k, 0], row_r[k, 1] = extrapolated_contact_impulse(
-            c_r[c, 0], c_r[c, 1], c_r_prev[c, 0], c_r_prev[c, 1], alpha, c_mu[c])
+        row_r[k, 0] = c_r[c, 0]
+        row_r[k, 1] = c_r[c, 1]
         un, _ = frame_velocity(v, i, j, row_frame, k)
         gap = c_gap[c]
         g_star = gap + h * (1.0 - theta) * un
@@ -166,11 +150,10 @@ def sweep_contacts(contacts, first, last, v, inv_m, marks_in, marks_out, level2,
 
 
 @njit(cache=True, parallel=True)
-def end_contacts(n_contacts, c_order, row_ij, row_frame, row_lever, row_r, c_r, c_r_prev,
-                 c_normal, c_point, c_gap, v_start, v, v_mean, theta, h, n_bodies, advance,
-                 sums):
+def end_contacts(n_contacts, c_order, row_ij, row_frame, row_lever, row_r, c_r, c_normal,
+                 c_point, c_gap, v_start, v, v_mean, theta, h, n_bodies, advance, sums):
     """End of step for every contact (the rows of assemble_contacts): its solved impulse back to
-    c_r (in pair order), the one it had to c_r_prev; its work over the step (nscd.energy), summed by slice of the rows
+    c_r (in pair order); its work over the step (nscd.energy), summed by slice of the rows
     (granfrac.slices) into sums (N_SLICES, 3) as (D_friction, D_shocks, W_walls); and, if
     ``advance``, its point moved with its bodies for the next step (contact.persist, v_mean
     the θ-mean velocities). The other arrays are fields of ContactArrays (nscd.interactions)."""
@@ -179,8 +162,6 @@ def end_contacts(n_contacts, c_order, row_ij, row_frame, row_lever, row_r, c_r, 
         first, last = slice_bounds(s, n_contacts)
         for k in range(first, last):
             c = c_order[k]
-            c_r_prev[c, 0] = c_r[c, 0]
-            c_r_prev[c, 1] = c_r[c, 1]
             c_r[c, 0] = row_r[k, 0]
             c_r[c, 1] = row_r[k, 1]
             d_friction, d_shocks, w_walls = contact_work(k, row_ij, row_frame, row_r, v_start,

@@ -69,9 +69,6 @@ class StepParameters:
     # Narrow phase again for the pairs of the rows that have moved only (contact.persist); off,
     # for every pair once any row has moved by refresh_distance.
     local_refresh: bool = True
-    # α of the warm start r + α (r - r_prev) of every interaction (nscd.contacts, nscd.bonds):
-    # the impulses of a slow loading change little from step to step, and along a line.
-    warm_start_extrapolation: float = 0.0
 
 
 def step_parameters(config, **changes) -> StepParameters:
@@ -139,8 +136,6 @@ class Engine:
         self.refresh = np.ones(n_rows, dtype=np.bool_)
         self.full_pass_due = True
         self.partial_pass_due = False
-        # Whether this step's contacts come from a narrow phase (their c_r_prev is not theirs).
-        self.contacts_renewed = True
         self.n_full_passes = 0
         self.n_partial_passes = 0
         self.rot = np.zeros((n_rows, 2))
@@ -282,7 +277,6 @@ class Engine:
         kept = not self.full_pass_due
         stale = self.broad.stale(self.q, self.wall_normal)
         full = self.full_pass_due or stale
-        self.contacts_renewed = False
         if full:
             self.refresh[:] = True
         elif not self.partial_pass_due:
@@ -295,7 +289,6 @@ class Engine:
                 self._rebuild_pairs()  # after the slots took the kept points: it remaps them
             self._narrow_phase()
             self._index_contacts()
-            self.contacts_renewed = True
         np.copyto(self.q_narrow, self.q, where=self.refresh[:, None])
         if self.refresh.all():
             self.n_full_passes += 1
@@ -342,17 +335,16 @@ class Engine:
         # Assemble: the rows of the sweep (frames, Delassus blocks, Signorini bounds, bond laws).
         np.copyto(self.v_start, self.v)
         c, b = self.contacts, self.bond_arrays
-        alpha = p.warm_start_extrapolation
-        assemble_contacts(nc, c.order, c.i, c.j, c.normal, c.point, c.gap, c.mu, c.r, c.r_prev,
-                          0.0 if self.contacts_renewed else alpha, self.q, self.v_start,
-                          self.inv_m, h, theta, p.restitution, p.overlap_relaxation, c.row_ij,
-                          c.row_frame, c.row_law, c.row_r, c.row_lever)
+        assemble_contacts(nc, c.order, c.i, c.j, c.normal, c.point, c.gap, c.mu, c.r, self.q,
+                          self.v_start, self.inv_m, h, theta, p.restitution,
+                          p.overlap_relaxation, c.row_ij, c.row_frame, c.row_law, c.row_r,
+                          c.row_lever)
         if np.count_nonzero(b.broken) != self._n_grouped_broken:
             self._group_bonds()  # broken in the last step, or from outside (a checkpoint)
         n_intact = b.start[N_GROUPS]
         if n_intact and not self._bond_rows_ready:
-            bond_kernels.assemble_bonds(n_intact, b.order, b.delta, b.r, b.r_prev, alpha, self.q,
-                                        self.rot, self.inv_m, h, theta, b.row_ij, b.row_const,
+            bond_kernels.assemble_bonds(n_intact, b.order, b.delta, b.r, self.q, self.rot,
+                                        self.inv_m, h, theta, b.row_ij, b.row_const,
                                         b.row_frame, b.row_law, b.row_r)
         if n_intact and not p.implicit_bonds:
             bond_kernels.explicit_bond_impulses(n_intact, b.order, b.delta, self.v_start, h,
@@ -372,10 +364,10 @@ class Engine:
         # Bonds: new displacements at the end of the step, then the breakage test.
         n_broken_now = 0
         if n_intact:
-            bond_kernels.end_bonds(n_intact, b.order, b.delta, b.broken, b.r, b.r_prev, alpha,
-                                   self.q, self.rot, self.v_start, self.v, self.inv_m, h, theta,
-                                   p.implicit_bonds, b.row_ij, b.row_const, b.row_frame,
-                                   b.row_law, b.row_r, self._bond_energy_slices)
+            bond_kernels.end_bonds(n_intact, b.order, b.delta, b.broken, b.r, self.q, self.rot,
+                                   self.v_start, self.v, self.inv_m, h, theta, p.implicit_bonds,
+                                   b.row_ij, b.row_const, b.row_frame, b.row_law, b.row_r,
+                                   self._bond_energy_slices)
             self._bond_rows_ready = True
             add_slices(self._bond_energy_slices, self._bond_energy)
             n_broken_now = int(self._bond_energy[3])
@@ -387,9 +379,9 @@ class Engine:
         # Contacts: impulses back in pair order, their work, and (unless a full pass is due
         # next) their points moved with their bodies.
         advance = not self.full_pass_due
-        end_contacts(nc, c.order, c.row_ij, c.row_frame, c.row_lever, c.row_r, c.r, c.r_prev,
-                     c.normal, c.point, c.gap, self.v_start, self.v, self.v_mean, theta, h, nb,
-                     advance, self._contact_work_slices)
+        end_contacts(nc, c.order, c.row_ij, c.row_frame, c.row_lever, c.row_r, c.r, c.normal,
+                     c.point, c.gap, self.v_start, self.v, self.v_mean, theta, h, nb, advance,
+                     self._contact_work_slices)
         if p.track_energy:
             add_slices(self._contact_work_slices, self._contact_work)
             self.energy["dissipated_friction"] += self._contact_work[0]
@@ -426,8 +418,7 @@ class Engine:
 
     # The kept contacts (contact.persist) that the next step moves on from, when no full pass
     # is due: a checkpoint stores them so that a resumed run takes the very same steps.
-    KEPT_CONTACT_FIELDS = ("i", "j", "normal", "point", "gap", "mu", "feature", "slot", "r",
-                           "r_prev")
+    KEPT_CONTACT_FIELDS = ("i", "j", "normal", "point", "gap", "mu", "feature", "slot", "r")
 
     def kept_contacts(self) -> dict[str, np.ndarray]:
         """The state of the contacts between steps: their fields (``contact_<name>``), the
@@ -444,8 +435,6 @@ class Engine:
         # A step without a full pass reads the rotations of the last step's end.
         update_rotations(self.q, self.rot)
         nc = len(state["contact_i"])
-        # A checkpoint written before the warm start's extrapolation has no r_prev: r then.
-        state = {"contact_r_prev": state["contact_r"], **state}
         for name in self.KEPT_CONTACT_FIELDS:
             getattr(self.contacts, name)[:nc] = state[f"contact_{name}"]
         self.n_contacts = nc

@@ -39,7 +39,6 @@ class ContactArrays(NamedTuple):
     feature: np.ndarray  # (C,) int64 feature id (contact.narrow)
     slot: np.ndarray  # (C,) int64 warm-start slot of the pair (contact.detect)
     r: np.ndarray  # (C, 2) impulse (r_n, r_t) of the step
-    r_prev: np.ndarray  # (C, 2) impulse of the step before, for the warm start (nscd.contacts)
     order: np.ndarray  # (C,) int64 contact at each position of the sweep (nscd.blocks)
     start: np.ndarray  # (N_GROUPS + 1,) int64 first position of each group in ``order``
     # Rows in sweep order, written by the assembly (nscd.contacts):
@@ -69,7 +68,6 @@ class BondArrays(NamedTuple):
     delta: np.ndarray  # (B, 2) displacement (Δn, Δt), the BondSet's own array
     broken: np.ndarray  # (B,) bool, the BondSet's own array
     r: np.ndarray  # (B, 2) impulse of the step
-    r_prev: np.ndarray  # (B, 2) impulse of the step before, for the warm start (nscd.bonds)
     order: np.ndarray  # (B,) int64 intact interaction at each position of the sweep
     start: np.ndarray  # (N_GROUPS + 1,) int64; start[N_GROUPS] the number of intact ones
     # Rows in sweep order, written by the assembly and, for the next step, by the end of the
@@ -89,8 +87,7 @@ def contact_arrays(capacity: int) -> ContactArrays:
     index = np.int64
     return ContactArrays(i=zeros(dtype=index), j=zeros(dtype=index), normal=zeros(2),
                          point=zeros(2), gap=zeros(), mu=zeros(), feature=zeros(dtype=index),
-                         slot=zeros(dtype=index), r=zeros(2), r_prev=zeros(2),
-                         order=zeros(dtype=index),
+                         slot=zeros(dtype=index), r=zeros(2), order=zeros(dtype=index),
                          start=np.zeros(N_GROUPS + 1, dtype=index),
                          row_ij=zeros(2, dtype=index), row_frame=zeros(FRAME_SIZE),
                          row_law=zeros(5), row_r=zeros(2), row_lever=zeros(4),
@@ -110,8 +107,7 @@ def bond_arrays(bonds: BondSet) -> BondArrays:
         point_i=const(bonds.point_i, 2), point_j=const(bonds.point_j, 2), l0=const(bonds.l0),
         kn=const(bonds.kn), kt=const(bonds.kt), cn=const(bonds.cn), ct=const(bonds.ct),
         dn_max=const(bonds.dn_max), dt_max=const(bonds.dt_max), delta=bonds.delta,
-        broken=bonds.broken, r=np.zeros((n, 2)), r_prev=np.zeros((n, 2)),
-        order=np.zeros(n, dtype=np.int64),
+        broken=bonds.broken, r=np.zeros((n, 2)), order=np.zeros(n, dtype=np.int64),
         start=np.zeros(N_GROUPS + 1, dtype=np.int64), row_ij=np.zeros((n, 2), dtype=np.int64),
         row_const=np.zeros((n, CONST_SIZE)), row_frame=np.zeros((n, FRAME_SIZE)),
         row_law=np.zeros((n, 8)), row_r=np.zeros((n, 2)),

@@ -70,12 +70,6 @@ def warn_loose_tolerance(config: Config) -> None:
 # a smaller estimate they did not, so only this share of it is allowed (docs/stability.md).
 EXPLICIT_SAFETY = 0.3
 
-# The warm start of a loading step extrapolates each interaction's impulse from its last two,
-# r + α (r - r_prev): after the peak the sweeps' interaction updates fall by a third at α = ½
-# (α = 1 overshoots: more updates than none), on the linear branch by a seventh
-# (docs/performance.md). The pack keeps α = 0: its impulses follow no line.
-LOAD_WARM_START_EXTRAPOLATION = 0.5
-
 
 def check_explicit_stability(config: Config, engine: Engine) -> None:
     """Refuse (ConfigError) an explicit-bond run whose time step exceeds its stability limit."""
@@ -202,8 +196,8 @@ def _checkpoint(engine: Engine, test: Test) -> dict[str, np.ndarray]:
     n = broad.n_pairs
     return dict(q=engine.q, v=engine.v, wall_velocity=engine.wall_velocity,
                 wall_active=engine.wall_active, bond_delta=b.delta, bond_broken=b.broken,
-                bond_r=engine.bond_arrays.r, bond_r_prev=engine.bond_arrays.r_prev,
-                pair_i=broad.pair_i[:n], pair_j=broad.pair_j[:n], pair_key=broad.pair_key[:n], slot_feature=engine.slot_feature[:2 * n],
+                bond_r=engine.bond_arrays.r, pair_i=broad.pair_i[:n], pair_j=broad.pair_j[:n],
+                pair_key=broad.pair_key[:n], slot_feature=engine.slot_feature[:2 * n],
                 slot_r=engine.slot_r[:2 * n], q_ref=broad.q_ref,
                 counters=np.array([engine.step_count, engine.n_broken, test.sum_iterations,
                                    test.non_converged]),
@@ -223,8 +217,6 @@ def _restore(engine: Engine, checkpoint: dict[str, np.ndarray], test: Test) -> N
         engine.bonds.delta[:] = checkpoint["bond_delta"]
         engine.bonds.broken[:] = checkpoint["bond_broken"]
         engine.bond_arrays.r[:] = checkpoint["bond_r"]
-        # (r itself from a checkpoint written before the warm start's extrapolation)
-        engine.bond_arrays.r_prev[:] = checkpoint.get("bond_r_prev", checkpoint["bond_r"])
         engine.restore_pairs(checkpoint["pair_i"], checkpoint["pair_j"], checkpoint["pair_key"],
                              checkpoint["slot_feature"], checkpoint["slot_r"],
                              checkpoint["q_ref"])
@@ -342,8 +334,7 @@ def load_scene(run_dir: Path, progress: Progress, overrides: Sequence[str] = ())
     config = apply_overrides(config_from_yaml_text(bonded.config_yaml, source=str(bonds_path)),
                              overrides, "load", source=str(bonds_path))
     params = step_parameters(config, track_energy=True,
-                             implicit_bonds=config.cohesion.integration == "implicit",
-                             warm_start_extrapolation=LOAD_WARM_START_EXTRAPOLATION)
+                             implicit_bonds=config.cohesion.integration == "implicit")
     lab = make_test(config, pack, bonded)
     scene = lab.scene
     engine = Engine(scene.bodies, scene.walls, params, scene.bonds)
