@@ -1,6 +1,7 @@
 """The pack stage on a tiny sample: targets, shapes, overlaps, units, isotropy, determinism."""
 
 from collections import Counter
+from dataclasses import replace
 
 import h5py
 import numpy as np
@@ -299,16 +300,22 @@ def test_mixing_holds_the_kinetic_energy_it_gave(packed_run):
     assert not engine.v[:engine.n_bodies].any()
 
 
-def test_a_relaxation_stopped_by_a_guard_gives_back_the_overlap_relaxation(monkeypatch):
-    """relax_overlaps sets its own overlap relaxation for its steps: a guard that stops it
-    (an exception out of check_step) must not leave that rate on the engine."""
+@pytest.mark.parametrize("phase", [
+    lambda engine: compaction.relax_overlaps(engine, Config()),
+    lambda engine: compaction._mix(engine, Config(), np.random.default_rng(1)),
+], ids=["relaxation", "mixing"])
+def test_a_phase_stopped_by_a_guard_gives_back_the_step_parameters(monkeypatch, phase):
+    """The relaxation and the mixing set their own step parameters (overlap relaxation;
+    restitution, friction, tolerance and sweeps): a guard that stops them (an exception out of
+    check_step) must not leave those on the engine."""
     engine = scene_engine([0.5, 0.5], [[0.0, 0.45], [0.95, 0.45]], floor(),
-                          overlap_relaxation=0.05)
+                          overlap_relaxation=0.05, mu_pp=0.4, mu_pw=0.3, tol=3e-5, max_iter=77)
+    before = replace(engine.params)
 
     def tripped(*_):
         raise RuntimeError("guard tripped")
 
     monkeypatch.setattr(compaction, "check_step", tripped)
     with pytest.raises(RuntimeError, match="guard tripped"):
-        compaction.relax_overlaps(engine, Config())
-    assert engine.params.overlap_relaxation == 0.05
+        phase(engine)
+    assert engine.params == before

@@ -34,13 +34,14 @@ layers at φ ≈ 0.82. Two rules keep the mixing a mixing (docs/fidelity.md):
 
 from __future__ import annotations
 
-from typing import Callable
+from contextlib import contextmanager
+from typing import Callable, Iterator
 
 import numpy as np
 
 from granfrac.config import Config
 from granfrac.errors import SimulationError
-from granfrac.nscd.engine import Engine, step_parameters
+from granfrac.nscd.engine import Engine, StepParameters, step_parameters
 from granfrac.progress import Progress
 from granfrac.stages import interrupt
 from granfrac.stages.deposit import (PACK_CRITERION, PACK_LOCAL_LEVEL, PACK_LOCAL_REFRESH,
@@ -98,25 +99,35 @@ def _mix(engine: Engine, config: Config, rng: np.random.Generator,
     """
     c = config.compaction
     nb = engine.n_bodies
-    params = engine.params
-    saved = (params.restitution, params.mu_pp, params.mu_pw, params.tol, params.max_iter)
     engine.v[:nb, 2] = 0.0
     engine.v[:nb, :2] = rng.normal(0.0, c.mix_velocity, (nb, 2))
     given = engine.kinetic_energy()
-    params.restitution, params.mu_pp, params.mu_pw = 1.0, 0.0, 0.0
-    params.tol = max(config.solver.tol, MIXING_TOL)
-    params.max_iter = config.solver.max_iter
     lost = 0.0
-    for _ in range(c.mix_steps):
-        stats = engine.step()
-        energy = check_step(engine, stats, config.guards, "mixing")
-        if energy > 0.0:
-            engine.v[:nb] *= np.sqrt(given / energy)
-        lost = max(lost, 1.0 - energy / given)
-        heartbeat()
-    params.restitution, params.mu_pp, params.mu_pw, params.tol, params.max_iter = saved
+    with _parameters(engine.params, restitution=1.0, mu_pp=0.0, mu_pw=0.0,
+                     tol=max(config.solver.tol, MIXING_TOL), max_iter=config.solver.max_iter):
+        for _ in range(c.mix_steps):
+            stats = engine.step()
+            energy = check_step(engine, stats, config.guards, "mixing")
+            if energy > 0.0:
+                engine.v[:nb] *= np.sqrt(given / energy)
+            lost = max(lost, 1.0 - energy / given)
+            heartbeat()
     engine.v[:nb] = 0.0
     return lost
+
+
+@contextmanager
+def _parameters(params: StepParameters, **values) -> Iterator[None]:
+    """The step parameters ``values`` for the time of the block; the previous ones are put back
+    however it ends (a guard that stops a phase leaves the engine as the phase found it)."""
+    saved = {name: getattr(params, name) for name in values}
+    for name, value in values.items():
+        setattr(params, name, value)
+    try:
+        yield
+    finally:
+        for name, value in saved.items():
+            setattr(params, name, value)
 
 
 def _stop_and_relax(engine: Engine, config: Config, heartbeat: Callable[[], None]) -> float:
@@ -246,10 +257,8 @@ def relax_overlaps(engine: Engine, config: Config,
     interpenetration is left (a share RELAX_RATE a step); return the deepest overlap at the end
     (0 if none). ``heartbeat`` is called after every step (progress)."""
     nb = engine.n_bodies
-    params = engine.params
-    rate, params.overlap_relaxation = params.overlap_relaxation, RELAX_RATE
     overlap = 0.0
-    try:
+    with _parameters(engine.params, overlap_relaxation=RELAX_RATE):
         for _ in range(RELAX_STEPS):
             stats = engine.step()
             check_step(engine, stats, config.guards, "relaxation")
@@ -258,6 +267,4 @@ def relax_overlaps(engine: Engine, config: Config,
             heartbeat()
             if overlap <= RELAXED_OVERLAP:
                 break
-    finally:
-        params.overlap_relaxation = rate
     return overlap
