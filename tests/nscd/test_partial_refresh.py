@@ -69,3 +69,36 @@ def test_moved_pairs_are_collided_again_and_the_others_kept():
         engine.step()
     assert compared >= 10 and in_place == {True, False}
     assert engine.n_partial_passes >= 10 and engine.n_full_passes < 10
+
+
+def test_a_list_packed_again_from_the_fresh_points_is_that_of_a_narrow_phase():
+    """When the pairs collided again cannot be written in place (one gained or lost a point),
+    the list packed from the points they were just given and the others' kept points
+    (``pack_refreshed``) is the list that a narrow phase of the same marked pairs gives
+    (``detect_contacts``, which collides them a second time): every field equal to the bit,
+    warm-start impulses included."""
+    engine = compressed_lattice()
+    thrown = np.arange(0, engine.n_bodies, 97)
+    packed_again = 0
+    for step in range(80):
+        if step % 10 == 0:
+            engine.v[thrown, :2] = 5e-3
+        if (engine.partial_pass_due and not engine.full_pass_due
+                and not engine.broad.stale(engine.q, engine.wall_normal)):
+            packed, collided = copy.deepcopy(engine), copy.deepcopy(engine)
+            packed._place_vertices()
+            if not packed._refresh_in_place():
+                packed._remember_contacts()
+                packed._pack_refreshed()
+                collided._place_vertices()
+                collided._remember_contacts()
+                collided._narrow_phase()
+                n = packed.n_contacts
+                assert n == collided.n_contacts
+                for field in ("i", "j", "normal", "point", "gap", "mu", "feature", "slot", "r"):
+                    np.testing.assert_array_equal(getattr(packed.contacts, field)[:n],
+                                                  getattr(collided.contacts, field)[:n], field)
+                assert np.any(packed.contacts.r[:n] != 0.0)
+                packed_again += 1
+        engine.step()
+    assert packed_again >= 10

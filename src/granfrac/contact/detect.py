@@ -7,9 +7,10 @@ point whose feature id matches a remembered one starts from that impulse.
 A narrow phase can also be run for some pairs only (contact.persist): the pairs of the bodies
 marked for refresh are collided again and the others keep their points. When every pair
 collided keeps its number of points (nearly always under slow loading), the new points are
-written over the old ones in place (``refresh_contacts``); otherwise the slots, which also keep
-each point's gap, normal and position, give the kept points back to a narrow phase that packs
-the list again (``detect_contacts`` with a refresh mask).
+written over the old ones in place (``refresh_contacts``); otherwise the list is packed again
+(``pack_refreshed``) from those fresh points and the kept points of the other pairs, which the
+slots hold with each point's gap, normal and position: the list that a narrow phase of the
+marked pairs (``detect_contacts`` with a refresh mask) gives, without colliding them twice.
 """
 
 from __future__ import annotations
@@ -131,37 +132,81 @@ def detect_contacts(pair_i, pair_j, n_pairs, n_bodies, kind, q, radius_bound, ve
     """
     for slice_ in prange(N_SLICES):
         first, last = slice_bounds(slice_, n_pairs)
-        for p in range(first, last):
-            if not (refresh[pair_i[p]] or refresh[pair_j[p]]):
-                s = 2 * p
-                pair_count[p] = _kept(p, slot_feature, slot_gap, slot_normal, slot_point,
-                                      c_gap[s:s + 2], c_normal[s:s + 2], c_point[s:s + 2],
-                                      c_feature[s:s + 2])
+        _keep_unmarked(first, last, pair_i, pair_j, refresh, slot_feature, slot_gap,
+                       slot_normal, slot_point, c_gap, c_normal, c_point, c_feature, pair_count)
         _collide_marked(first, last, pair_i, pair_j, n_bodies, kind, q, radius_bound,
                         vertex_offsets, world_vertices, wall_normal, alert, refresh, c_gap,
                         c_normal, c_point, c_feature, pair_count)
+    return _pack_points(n_pairs, pair_i, pair_j, n_bodies, mu_pp, mu_pw, pair_count, c_gap,
+                        c_normal, c_point, c_feature, slot_feature, slot_r, c_i, c_j, c_normal,
+                        c_point, c_gap, c_mu, c_feature, c_slot, c_r)
+
+
+@njit(cache=True, parallel=True)
+def pack_refreshed(pair_i, pair_j, n_pairs, n_bodies, mu_pp, mu_pw, refresh, slot_feature,
+                   slot_r, slot_gap, slot_normal, slot_point, fresh_gap, fresh_normal,
+                   fresh_point, fresh_feature, fresh_count, c_i, c_j, c_normal, c_point, c_gap,
+                   c_mu, c_feature, c_slot, c_r):
+    """The contact list after a ``refresh_contacts`` that could not write in place (a pair
+    collided gained or lost a point): the list that ``detect_contacts`` gives with the same
+    refresh mask, from the fresh points that refresh_contacts left in fresh_* and fresh_count
+    (the marked pairs') and the kept points in the slots (the others'), without colliding the
+    pairs a second time; return the number of contacts. The slots hold the contacts of before
+    (``remember_contacts``); the outputs are fields of ContactArrays, as in detect_contacts."""
+    for slice_ in prange(N_SLICES):
+        first, last = slice_bounds(slice_, n_pairs)
+        _keep_unmarked(first, last, pair_i, pair_j, refresh, slot_feature, slot_gap,
+                       slot_normal, slot_point, fresh_gap, fresh_normal, fresh_point,
+                       fresh_feature, fresh_count)
+    return _pack_points(n_pairs, pair_i, pair_j, n_bodies, mu_pp, mu_pw, fresh_count,
+                        fresh_gap, fresh_normal, fresh_point, fresh_feature, slot_feature,
+                        slot_r, c_i, c_j, c_normal, c_point, c_gap, c_mu, c_feature, c_slot, c_r)
+
+
+@njit(cache=True, inline="always")
+def _keep_unmarked(first, last, pair_i, pair_j, refresh, slot_feature, slot_gap, slot_normal,
+                   slot_point, gap, normal, point, feature, count):
+    """The kept points of the pairs first:last with no row marked in refresh, from their
+    slots into slots 2p, 2p + 1 of gap, normal, point and feature; their number into count."""
+    for p in range(first, last):
+        if not (refresh[pair_i[p]] or refresh[pair_j[p]]):
+            s = 2 * p
+            count[p] = _kept(p, slot_feature, slot_gap, slot_normal, slot_point, gap[s:s + 2],
+                             normal[s:s + 2], point[s:s + 2], feature[s:s + 2])
+
+
+@njit(cache=True)
+def _pack_points(n_pairs, pair_i, pair_j, n_bodies, mu_pp, mu_pw, count, gap, normal, point,
+                 feature, slot_feature, slot_r, c_i, c_j, c_normal, c_point, c_gap, c_mu,
+                 c_feature, c_slot, c_r):
+    """The contact list, in pair order, from the count[p] points of each pair p in slots 2p,
+    2p + 1 of gap, normal (the pair's in slot 2p), point and feature; each starts from the
+    impulse of the slot point with its feature id (``_warm_start``). Return its length.
+
+    The points may be the contact arrays themselves (detect_contacts): a contact only ever
+    moves down, onto slots already read."""
     n_contacts = 0
     for p in range(n_pairs):
         a = pair_i[p]
         b = pair_j[p]
-        nx = c_normal[2 * p, 0]
-        ny = c_normal[2 * p, 1]
-        for k in range(pair_count[p]):
+        nx = normal[2 * p, 0]
+        ny = normal[2 * p, 1]
+        for k in range(count[p]):
             src = 2 * p + k
             c = n_contacts
-            feature = c_feature[src]
+            point_feature = feature[src]
             c_i[c] = a
             c_j[c] = b
             c_normal[c, 0] = nx
             c_normal[c, 1] = ny
-            c_point[c, 0] = c_point[src, 0]
-            c_point[c, 1] = c_point[src, 1]
-            c_gap[c] = c_gap[src]
+            c_point[c, 0] = point[src, 0]
+            c_point[c, 1] = point[src, 1]
+            c_gap[c] = gap[src]
             c_mu[c] = mu_pw if a >= n_bodies else mu_pp
-            c_feature[c] = feature
+            c_feature[c] = point_feature
             c_slot[c] = src
             c_r[c, 0], c_r[c, 1] = _warm_start(
-                feature, slot_feature[2 * p], slot_feature[2 * p + 1],
+                point_feature, slot_feature[2 * p], slot_feature[2 * p + 1],
                 slot_r[2 * p, 0], slot_r[2 * p, 1], slot_r[2 * p + 1, 0], slot_r[2 * p + 1, 1])
             n_contacts += 1
     return n_contacts
@@ -187,7 +232,8 @@ def refresh_contacts(pair_i, pair_j, n_pairs, n_bodies, kind, q, radius_bound, v
                      c_normal, c_point, c_gap, c_feature, c_r):
     """Collide again the pairs of the rows marked in refresh (n_rows,) and write their points
     over their contacts, in place, if every one of them keeps its number of points; return
-    whether it did (if not, no contact is changed).
+    whether it did (if not, no contact is changed, and ``pack_refreshed`` makes the new list
+    from the fresh points).
 
     pair_first, pair_points (P,) from ``index_pairs``; fresh_* (2P, ...) and fresh_count (P,)
     are scratch; the outputs are fields of ContactArrays (nscd.interactions). A new point keeps

@@ -18,8 +18,8 @@ import numpy as np
 
 from granfrac.config import Config
 from granfrac.contact.broad import BroadPhase
-from granfrac.contact.detect import (detect_contacts, index_pairs, refresh_contacts, remap_slots,
-                                     remember_contacts)
+from granfrac.contact.detect import (detect_contacts, index_pairs, pack_refreshed,
+                                     refresh_contacts, remap_slots, remember_contacts)
 from granfrac.contact.persist import mark_moved
 from granfrac.nscd import bonds as bond_kernels
 from granfrac.nscd.blocks import N_GROUPS, group_interactions, split_bodies
@@ -282,12 +282,16 @@ class Engine:
         elif not self.partial_pass_due:
             return self.n_contacts
         self._place_vertices()
-        if full or not self._refresh_in_place():
+        if full:
             if kept:
                 self._remember_contacts()  # the kept points and latest impulses, for the pass
             if stale:
                 self._rebuild_pairs()  # after the slots took the kept points: it remaps them
             self._narrow_phase()
+            self._index_contacts()
+        elif not self._refresh_in_place():
+            self._remember_contacts()
+            self._pack_refreshed()
             self._index_contacts()
         np.copyto(self.q_narrow, self.q, where=self.refresh[:, None])
         if self.refresh.all():
@@ -309,6 +313,18 @@ class Engine:
             self.wall_normal, p.alert, self.refresh, self._pair_first, self._pair_points,
             self._fresh_gap, self._fresh_normal, self._fresh_point, self._fresh_feature,
             self._fresh_count, c.normal, c.point, c.gap, c.feature, c.r)
+
+    def _pack_refreshed(self) -> None:
+        """The contact list from the points that ``_refresh_in_place`` found but could not
+        write in place, and the other pairs' kept points (slots just remembered)."""
+        p = self.params
+        c = self.contacts
+        self.n_contacts = pack_refreshed(
+            self.broad.pair_i, self.broad.pair_j, self.broad.n_pairs, self.n_bodies, p.mu_pp,
+            p.mu_pw, self.refresh, self.slot_feature, self.slot_r, self.slot_gap,
+            self.slot_normal, self.slot_point, self._fresh_gap, self._fresh_normal,
+            self._fresh_point, self._fresh_feature, self._fresh_count, c.i, c.j, c.normal,
+            c.point, c.gap, c.mu, c.feature, c.slot, c.r)
 
     def step(self) -> StepStats:
         """One step; below PARALLEL_SWEEP_SIZE interactions (at the last step) on one thread
