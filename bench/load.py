@@ -34,7 +34,7 @@ ROOT = Path(__file__).resolve().parent.parent
 DEMO = Path(__file__).resolve().parent / "out" / "demo"
 KERNELS = ("detect_contacts", "assemble_contacts", "solve_interactions", "end_contacts",
            "world_vertices", "update_rotations", "update_positions", "add_slices",
-           "mark_moved", "refresh_contacts", "index_pairs",
+           "mark_moved", "refresh_contacts", "pack_refreshed", "index_pairs",
            "remember_contacts", "group_interactions")
 BOND_KERNELS = ("assemble_bonds", "explicit_bond_impulses", "end_bonds", "clear_broken")
 
