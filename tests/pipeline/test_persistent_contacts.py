@@ -18,7 +18,8 @@ def test_persistent_contacts_give_the_series_of_the_every_step_narrow_phase(load
     On the elastic branch, before the first breakage, the wall stresses agree within 1e-4 of
     the peak stress (the solver's tolerance being 1e-4 of the impulses) but at the odd record
     where a contact closes: its closing within the step is found from the kept points, moved
-    to first order, or from fresh ones. Measured on the tiny packing: the median difference
+    to first order, or from fresh ones. Measured: every record within 3e-5 on the tiny
+    packing; on the one that a compaction solved to 1e-2 gave (tried), the median difference
     2e-6 and 4e-6 of the peak (top, bottom wall), all records within 3.1e-5 but one, at a step
     where a contact closed in both runs (6 sweeps instead of 2 or 3), 1.4e-4 on the top wall,
     and 1.3e-6 at the next record: the error does not persist. The
