@@ -130,11 +130,7 @@ def test_bursts_and_fragments_are_in_load_h5(loaded_run):
         assert table["n_fragments"][k] == found.n
         np.testing.assert_allclose(table["sizes"][table["offsets"][k]:table["offsets"][k + 1]],
                                    found.size)
-    # Intact, the sample is one piece, and one more for each grain the network left unbonded
-    # (the sliver rule, cohesion.network).
-    unbonded = np.count_nonzero(np.bincount(np.r_[bonds.i, bonds.j], minlength=area.size) == 0)
-    assert table["n_fragments"][0] == 1 + unbonded
-    assert table["n_fragments"][-1] > table["n_fragments"][0]
+    assert table["n_fragments"][0] == 1 and table["n_fragments"][-1] > 1
 
 
 class Interrupt(Exception):

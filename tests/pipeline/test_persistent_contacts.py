@@ -16,13 +16,7 @@ def test_persistent_contacts_give_the_series_of_the_every_step_narrow_phase(load
     noise, not the kept contacts' error, which this test bounds.
 
     On the elastic branch, before the first breakage, the wall stresses agree within 1e-4 of
-    the peak stress (the solver's tolerance being 1e-4 of the impulses) but at the odd record
-    where a contact closes: its closing within the step is found from the kept points, moved
-    to first order, or from fresh ones. Measured: every record within 3e-5 on the tiny
-    packing; on the one that a compaction solved to 1e-2 gave (tried), the median difference
-    2e-6 and 4e-6 of the peak (top, bottom wall), all records within 3.1e-5 but one, at a step
-    where a contact closed in both runs (6 sweeps instead of 2 or 3), 1.4e-4 on the top wall,
-    and 1.3e-6 at the next record: the error does not persist. The
+    the peak stress (measured: 3e-5, the solver's tolerance being 1e-4 of the impulses). The
     same interactions then break at the same records for most of the way to the peak; a burst
     of breakage is a fast event that amplifies any difference (measured: 4% of the peak at one
     record of a burst on the bottom wall), so after the first burst only the peak is compared.
@@ -43,9 +37,8 @@ def test_persistent_contacts_give_the_series_of_the_every_step_narrow_phase(load
     elastic = int(np.argmax(full["n_broken"] > 0))
     assert elastic > 100
     for name in ("stress_top", "stress_bottom"):
-        difference = np.abs(kept[name][:elastic] - full[name][:elastic]) / scale
-        assert difference.max() < 3e-4, (name, difference.max())
-        assert np.mean(difference > 1e-4) <= 0.01, (name, np.sort(difference)[-10:])
+        difference = np.abs(kept[name][:elastic] - full[name][:elastic]).max() / scale
+        assert difference < 1e-4, (name, difference)
     same_breakage = np.flatnonzero(kept["n_broken"][:n] != full["n_broken"][:n])
     assert same_breakage.size == 0 or same_breakage[0] > 0.5 * peak
     assert abs(kept["stress_top"].max() / scale - 1.0) < 0.03
