@@ -360,12 +360,29 @@ def test_world_vertices_match_bodies():
     bodies = bodies_from_shapes(shapes, [[1, 2], [3, 4], [-1, 0.5]], angle=[0.3, 0.0, 2.5])
     q = np.column_stack([bodies.center, bodies.angle])
     rot = np.zeros((bodies.n, 2))
-    update_rotations(q, rot)
+    update_rotations(q, rot, np.full(bodies.n, np.nan))
     out = np.zeros_like(bodies.vertices)
     world_vertices(q, rot, bodies.vertex_offsets, bodies.vertices, bodies.n, out)
     for i in (0, 2):
         lo, hi = bodies.vertex_offsets[i], bodies.vertex_offsets[i + 1]
         np.testing.assert_allclose(out[lo:hi], bodies.world_polygon(i), atol=1e-14)
+
+
+def test_rotations_follow_every_angle_however_it_was_set():
+    """update_rotations computes again only the rows whose angle changed since its last call:
+    an angle written from outside between two calls is caught, the others are kept, and a
+    zero angle of either sign gives its own sine (-0.0 == 0.0 would hide it)."""
+    q = np.zeros((4, 3))
+    q[:, 2] = [0.3, 1.0, -0.0, 2.5]
+    rot = np.zeros((4, 2))
+    angle_of_rot = np.full(4, np.nan)
+    update_rotations(q, rot, angle_of_rot)
+    q[1, 2] = -0.7  # set from outside, as a checkpoint's restore does
+    q[2, 2] = 0.0
+    update_rotations(q, rot, angle_of_rot)
+    np.testing.assert_array_equal(rot, np.column_stack([np.cos(q[:, 2]), np.sin(q[:, 2])]))
+    assert not np.signbit(rot[2, 1])
+    np.testing.assert_array_equal(angle_of_rot, q[:, 2])
 
 
 # ---------------------------------------------------------------- discs and walls

@@ -139,6 +139,7 @@ class Engine:
         self.n_full_passes = 0
         self.n_partial_passes = 0
         self.rot = np.zeros((n_rows, 2))
+        self.rot_angle = np.full(n_rows, np.nan)  # the angles of rot (nscd.integrate)
         self.broad = BroadPhase(nb, n_rows, params.alert, params.margin)
         # Blocks of the two-thread sweep, fixed for the life of the engine (nscd.blocks).
         self.block = split_bodies(self.q[:, 0], nb, n_rows)
@@ -227,7 +228,7 @@ class Engine:
 
     def _place_vertices(self) -> None:
         """The grains' vertices at their present coordinates, for a narrow phase."""
-        update_rotations(self.q, self.rot)
+        update_rotations(self.q, self.rot, self.rot_angle)
         world_vertices(self.q, self.rot, self.vertex_offsets, self.vertices, self.n_bodies,
                        self.world_vertices)
 
@@ -376,7 +377,7 @@ class Engine:
                                                            self.sweep_scratch)
         # Integrate: θ-method positions (walls move with their prescribed velocity).
         update_positions(self.q, self.v_start, self.v, h, theta, self.v_mean)
-        update_rotations(self.q, self.rot)
+        update_rotations(self.q, self.rot, self.rot_angle)
         # Bonds: new displacements at the end of the step, then the breakage test.
         n_broken_now = 0
         if n_intact:
@@ -449,7 +450,7 @@ class Engine:
         """Put back what ``kept_contacts`` gave (after the coordinates and ``restore_pairs``,
         which sized the buffers)."""
         # A step without a full pass reads the rotations of the last step's end.
-        update_rotations(self.q, self.rot)
+        update_rotations(self.q, self.rot, self.rot_angle)
         nc = len(state["contact_i"])
         for name in self.KEPT_CONTACT_FIELDS:
             getattr(self.contacts, name)[:nc] = state[f"contact_{name}"]

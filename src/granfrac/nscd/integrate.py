@@ -30,11 +30,18 @@ def update_positions(q, v_start, v_end, h, theta, v_mean):
 
 
 @njit(cache=True, parallel=True)
-def update_rotations(q, rot):
-    """rot[b] = (cos, sin) of every row's angle: computed once per step, used by all kernels."""
+def update_rotations(q, rot, rot_angle):
+    """rot[b] = (cos, sin) of every row's angle, used by all kernels; rot_angle[b] the angle
+    they are of (NaN: none yet). Only the rows whose angle differs from it are computed: the
+    narrow phase at the start of a step finds the rotations that the end of the last one
+    computed, and angles set from outside (a checkpoint's) are still caught. A zero angle is
+    always computed: -0.0 == 0.0, but their sines differ in sign."""
     for b in prange(q.shape[0]):
-        rot[b, 0] = np.cos(q[b, 2])
-        rot[b, 1] = np.sin(q[b, 2])
+        angle = q[b, 2]
+        if angle != rot_angle[b] or angle == 0.0:
+            rot[b, 0] = np.cos(angle)
+            rot[b, 1] = np.sin(angle)
+            rot_angle[b] = angle
 
 
 @njit(cache=True, parallel=True)

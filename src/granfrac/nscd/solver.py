@@ -58,12 +58,14 @@ class SweepScratch(NamedTuple):
     sums: np.ndarray  # (N_GROUPS, 3) per group (Σ|δr|², Σ|r|², interactions visited) of a sweep
     v_before: np.ndarray  # (n_rows, 3) velocities before a sweep (the VELOCITY criterion)
     marks: np.ndarray  # (2, n_rows) uint8, the bodies marked by a sweep and by the one before
+    fixed: np.ndarray  # (n_rows,) int64, the rows that are not free (``_list_fixed``) first
 
 
 def sweep_scratch(n_rows: int) -> SweepScratch:
     """Scratch for a scene of n_rows rows (grains and walls)."""
     return SweepScratch(sums=np.zeros((N_GROUPS, 3)), v_before=np.zeros((n_rows, 3)),
-                        marks=np.zeros((2, n_rows), dtype=np.uint8))
+                        marks=np.zeros((2, n_rows), dtype=np.uint8),
+                        fixed=np.zeros(n_rows, dtype=np.int64))
 
 
 @njit(cache=True)
@@ -99,7 +101,8 @@ def solve_interactions(v, inv_m, contacts, n_contacts, bonds, tol, max_iter, imp
     marks_out = scratch.marks[1]
     marks_out[:] = 0
     marking = local_level > 0.0
-    n_free = _free_rows(inv_m) if marking else 0
+    n_fixed = _list_fixed(inv_m, scratch.fixed) if marking else 0
+    n_free = inv_m.shape[0] - n_fixed
     level2 = _mark_level2(local_level, tol, norm2, n_interactions)
     # np.bool_ and np.int64 below: one type for each argument of the sweeps, so that Numba
     # compiles them once (a literal False or 2, or prange's unsigned index, is a type of its own).
@@ -139,7 +142,7 @@ def solve_interactions(v, inv_m, contacts, n_contacts, bonds, tol, max_iter, imp
             n_local += 1
         if not marking:
             continue
-        marked_share = _unmark_fixed(marks_out, inv_m) / max(n_free, 1)
+        marked_share = _unmark_fixed(marks_out, scratch.fixed, n_fixed) / max(n_free, 1)
         # Local next, once the first full sweeps have not solved the step, while few bodies
         # move, until the local sweeps have converged; the last sweep is a full one, whose
         # change is returned.
@@ -171,25 +174,26 @@ def _mark_level2(local_level, tol, norm2, n_interactions):
 
 
 @njit(cache=True)
-def _free_rows(inv_m):
-    """The rows whose velocity the sweeps change (not walls: infinite mass and inertia)."""
-    n_free = 0
+def _list_fixed(inv_m, fixed):
+    """The rows whose velocity the sweeps leave as it is (walls: infinite mass and inertia)
+    into fixed[:n]; return n."""
+    n_fixed = 0
     for b in range(inv_m.shape[0]):
-        if inv_m[b, 0] != 0.0 or inv_m[b, 2] != 0.0:
-            n_free += 1
-    return n_free
+        if inv_m[b, 0] == 0.0 and inv_m[b, 2] == 0.0:
+            fixed[n_fixed] = b
+            n_fixed += 1
+    return n_fixed
 
 
 @njit(cache=True)
-def _unmark_fixed(marks, inv_m):
-    """Unmark the rows that are not free (``_free_rows``), which their interactions marked;
-    return the number of rows left marked."""
+def _unmark_fixed(marks, fixed, n_fixed):
+    """Unmark the rows that are not free (``_list_fixed``, once a solve), which their
+    interactions marked; return the number of rows left marked."""
+    for f in range(n_fixed):
+        marks[fixed[f]] = 0
     n_marked = 0
     for b in range(marks.shape[0]):
-        if inv_m[b, 0] == 0.0 and inv_m[b, 2] == 0.0:
-            marks[b] = 0
-        else:
-            n_marked += marks[b]
+        n_marked += marks[b]
     return n_marked
 
 
