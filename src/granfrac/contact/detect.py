@@ -137,30 +137,46 @@ def detect_contacts(pair_i, pair_j, n_pairs, n_bodies, kind, q, radius_bound, ve
         _collide_marked(first, last, pair_i, pair_j, n_bodies, kind, q, radius_bound,
                         vertex_offsets, world_vertices, wall_normal, alert, refresh, c_gap,
                         c_normal, c_point, c_feature, pair_count)
-    return _pack_points(n_pairs, pair_i, pair_j, n_bodies, mu_pp, mu_pw, pair_count, c_gap,
-                        c_normal, c_point, c_feature, slot_feature, slot_r, c_i, c_j, c_normal,
-                        c_point, c_gap, c_mu, c_feature, c_slot, c_r)
+    return _pack_points(0, n_pairs, 0, pair_i, pair_j, n_bodies, mu_pp, mu_pw, pair_count,
+                        c_gap, c_normal, c_point, c_feature, slot_feature, slot_r, c_i, c_j,
+                        c_normal, c_point, c_gap, c_mu, c_feature, c_slot, c_r)
 
 
 @njit(cache=True, parallel=True)
 def pack_refreshed(pair_i, pair_j, n_pairs, n_bodies, mu_pp, mu_pw, refresh, slot_feature,
                    slot_r, slot_gap, slot_normal, slot_point, fresh_gap, fresh_normal,
-                   fresh_point, fresh_feature, fresh_count, c_i, c_j, c_normal, c_point, c_gap,
-                   c_mu, c_feature, c_slot, c_r):
+                   fresh_point, fresh_feature, fresh_count, slice_first, c_i, c_j, c_normal,
+                   c_point, c_gap, c_mu, c_feature, c_slot, c_r):
     """The contact list after a ``refresh_contacts`` that could not write in place (a pair
     collided gained or lost a point): the list that ``detect_contacts`` gives with the same
     refresh mask, from the fresh points that refresh_contacts left in fresh_* and fresh_count
     (the marked pairs') and the kept points in the slots (the others'), without colliding the
     pairs a second time; return the number of contacts. The slots hold the contacts of before
-    (``remember_contacts``); the outputs are fields of ContactArrays, as in detect_contacts."""
+    (``remember_contacts``); the outputs are fields of ContactArrays, as in detect_contacts.
+
+    The points are read from scratch, not from the outputs, so the list is packed on all
+    threads: each slice of the pairs from its first contact, slice_first (N_SLICES + 1,)
+    int64, counted first.
+    """
     for slice_ in prange(N_SLICES):
         first, last = slice_bounds(slice_, n_pairs)
         _keep_unmarked(first, last, pair_i, pair_j, refresh, slot_feature, slot_gap,
                        slot_normal, slot_point, fresh_gap, fresh_normal, fresh_point,
                        fresh_feature, fresh_count)
-    return _pack_points(n_pairs, pair_i, pair_j, n_bodies, mu_pp, mu_pw, fresh_count,
-                        fresh_gap, fresh_normal, fresh_point, fresh_feature, slot_feature,
-                        slot_r, c_i, c_j, c_normal, c_point, c_gap, c_mu, c_feature, c_slot, c_r)
+        n_points = 0
+        for p in range(first, last):
+            n_points += fresh_count[p]
+        slice_first[slice_ + 1] = n_points
+    slice_first[0] = 0
+    for slice_ in range(N_SLICES):
+        slice_first[slice_ + 1] += slice_first[slice_]
+    for slice_ in prange(N_SLICES):
+        first, last = slice_bounds(slice_, n_pairs)
+        _pack_points(first, last, slice_first[slice_], pair_i, pair_j, n_bodies, mu_pp, mu_pw,
+                     fresh_count, fresh_gap, fresh_normal, fresh_point, fresh_feature,
+                     slot_feature, slot_r, c_i, c_j, c_normal, c_point, c_gap, c_mu, c_feature,
+                     c_slot, c_r)
+    return slice_first[N_SLICES]
 
 
 @njit(cache=True, inline="always")
@@ -176,17 +192,17 @@ def _keep_unmarked(first, last, pair_i, pair_j, refresh, slot_feature, slot_gap,
 
 
 @njit(cache=True)
-def _pack_points(n_pairs, pair_i, pair_j, n_bodies, mu_pp, mu_pw, count, gap, normal, point,
-                 feature, slot_feature, slot_r, c_i, c_j, c_normal, c_point, c_gap, c_mu,
-                 c_feature, c_slot, c_r):
-    """The contact list, in pair order, from the count[p] points of each pair p in slots 2p,
-    2p + 1 of gap, normal (the pair's in slot 2p), point and feature; each starts from the
-    impulse of the slot point with its feature id (``_warm_start``). Return its length.
+def _pack_points(first, last, n_contacts, pair_i, pair_j, n_bodies, mu_pp, mu_pw, count, gap,
+                 normal, point, feature, slot_feature, slot_r, c_i, c_j, c_normal, c_point,
+                 c_gap, c_mu, c_feature, c_slot, c_r):
+    """The contacts of pairs first:last, in pair order from contact n_contacts on, from the
+    count[p] points of each pair p in slots 2p, 2p + 1 of gap, normal (the pair's in slot 2p),
+    point and feature; each starts from the impulse of the slot point with its feature id
+    (``_warm_start``). Return the contact after the last.
 
-    The points may be the contact arrays themselves (detect_contacts): a contact only ever
-    moves down, onto slots already read."""
-    n_contacts = 0
-    for p in range(n_pairs):
+    The points may be the contact arrays themselves (detect_contacts, all pairs from contact
+    0 on): a contact only ever moves down, onto slots already read."""
+    for p in range(first, last):
         a = pair_i[p]
         b = pair_j[p]
         nx = normal[2 * p, 0]
@@ -283,23 +299,25 @@ def _warm_start(feature, feature_0, feature_1, rn_0, rt_0, rn_1, rt_1):
     return 0.0, 0.0
 
 
-@njit(cache=True)
-def remember_contacts(n_pairs, n_contacts, contacts, slot_feature, slot_r, slot_gap,
-                      slot_normal, slot_point):
+@njit(cache=True, parallel=True)
+def remember_contacts(n_pairs, n_contacts, c_slot, c_feature, c_r, c_gap, c_normal, c_point,
+                      slot_feature, slot_r, slot_gap, slot_normal, slot_point):
     """Store this step's points in the pairs' slots for the next step: feature ids and impulses
-    (the warm start), gaps, normals and positions (the points a pair keeps)."""
-    for s in range(2 * n_pairs):
+    (the warm start), gaps, normals and positions (the points a pair keeps). The c_* are fields
+    of ContactArrays; each contact has a slot of its own, so both loops share their rows
+    between threads."""
+    for s in prange(2 * n_pairs):
         slot_feature[s] = -1
-    for c in range(n_contacts):
-        s = contacts.slot[c]
-        slot_feature[s] = contacts.feature[c]
-        slot_r[s, 0] = contacts.r[c, 0]
-        slot_r[s, 1] = contacts.r[c, 1]
-        slot_gap[s] = contacts.gap[c]
-        slot_normal[s, 0] = contacts.normal[c, 0]
-        slot_normal[s, 1] = contacts.normal[c, 1]
-        slot_point[s, 0] = contacts.point[c, 0]
-        slot_point[s, 1] = contacts.point[c, 1]
+    for c in prange(n_contacts):
+        s = c_slot[c]
+        slot_feature[s] = c_feature[c]
+        slot_r[s, 0] = c_r[c, 0]
+        slot_r[s, 1] = c_r[c, 1]
+        slot_gap[s] = c_gap[c]
+        slot_normal[s, 0] = c_normal[c, 0]
+        slot_normal[s, 1] = c_normal[c, 1]
+        slot_point[s, 0] = c_point[c, 0]
+        slot_point[s, 1] = c_point[c, 1]
 
 
 @njit(cache=True)

@@ -168,6 +168,7 @@ class Engine:
         self._fresh_point = np.zeros((cap, 2))
         self._fresh_feature = np.zeros(cap, dtype=np.int64)
         self._fresh_count = np.zeros(pair_capacity, dtype=np.int64)
+        self._slice_first = np.zeros(N_SLICES + 1, dtype=np.int64)
         self.n_contacts = 0
         self._pair_count = np.zeros(pair_capacity, dtype=np.int64)
         self._no_contact_skipped = np.zeros(cap, dtype=np.bool_)
@@ -248,8 +249,10 @@ class Engine:
         return self.n_contacts
 
     def _remember_contacts(self) -> None:
-        remember_contacts(self.broad.n_pairs, self.n_contacts, self.contacts, self.slot_feature,
-                          self.slot_r, self.slot_gap, self.slot_normal, self.slot_point)
+        c = self.contacts
+        remember_contacts(self.broad.n_pairs, self.n_contacts, c.slot, c.feature, c.r, c.gap,
+                          c.normal, c.point, self.slot_feature, self.slot_r, self.slot_gap,
+                          self.slot_normal, self.slot_point)
 
     def request_full_pass(self) -> None:
         """Make the next step run the full narrow phase, with the latest impulses in the pairs'
@@ -324,8 +327,8 @@ class Engine:
             self.broad.pair_i, self.broad.pair_j, self.broad.n_pairs, self.n_bodies, p.mu_pp,
             p.mu_pw, self.refresh, self.slot_feature, self.slot_r, self.slot_gap,
             self.slot_normal, self.slot_point, self._fresh_gap, self._fresh_normal,
-            self._fresh_point, self._fresh_feature, self._fresh_count, c.i, c.j, c.normal,
-            c.point, c.gap, c.mu, c.feature, c.slot, c.r)
+            self._fresh_point, self._fresh_feature, self._fresh_count, self._slice_first, c.i,
+            c.j, c.normal, c.point, c.gap, c.mu, c.feature, c.slot, c.r)
 
     def step(self) -> StepStats:
         """One step; below PARALLEL_SWEEP_SIZE interactions (at the last step) on one thread
