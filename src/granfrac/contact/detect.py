@@ -303,9 +303,10 @@ def _warm_start(feature, feature_0, feature_1, rn_0, rt_0, rn_1, rt_1):
 def remember_contacts(n_pairs, n_contacts, c_slot, c_feature, c_r, c_gap, c_normal, c_point,
                       slot_feature, slot_r, slot_gap, slot_normal, slot_point):
     """Store this step's points in the pairs' slots for the next step: feature ids and impulses
-    (the warm start), gaps, normals and positions (the points a pair keeps). The c_* are fields
-    of ContactArrays; each contact has a slot of its own, so both loops share their rows
-    between threads."""
+    (the warm start), gaps, normals and positions (the points a pair keeps). Each contact has
+    a slot of its own, so both loops share their rows between threads. The c_* are fields of
+    ContactArrays (a parallel kernel takes arrays, not the record: Numba 0.68 loses some stores
+    of a parallel loop into a record's arrays)."""
     for s in prange(2 * n_pairs):
         slot_feature[s] = -1
     for c in prange(n_contacts):
