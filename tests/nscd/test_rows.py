@@ -2,9 +2,12 @@
 gives their impulses back; broken cohesive interactions leave the rows."""
 
 import numpy as np
+import pytest
 
 from granfrac.nscd.blocks import N_GROUPS
 from granfrac.nscd.bonds import DT_MAX, L0, PI_X, PJ_X, assemble_bonds
+from granfrac.nscd.local import apply_row_impulses
+from granfrac.nscd.solver import warm_start
 from test_threads import compressed_lattice
 
 
@@ -69,3 +72,26 @@ def test_the_end_of_a_step_prepares_the_next_steps_bond_rows():
         np.testing.assert_array_equal(b.row_r[:n], r)
     assert np.abs(engine.v[: engine.n_bodies]).max() > 0.0
     assert n == engine.bonds.n - np.count_nonzero(b.broken)
+
+
+@pytest.mark.parametrize("parallel", [False, True])
+def test_the_warm_start_by_groups_is_one_pass_in_row_order(parallel):
+    """The solver applies the warm-start impulses group by group (the two blocks at once): each
+    body still gets them in row order, contacts first, so the velocities are the bits of one
+    pass over all the rows."""
+    engine = compressed_lattice()
+    for _ in range(8):
+        engine.step()
+    c, b, nc = engine.contacts, engine.bond_arrays, engine.n_contacts
+    n = b.start[N_GROUPS]
+    assert min(np.diff(c.start)) > 0 and min(np.diff(b.start)) > 0  # every group has rows
+    start = engine.v.copy()
+    one_pass = start.copy()
+    norm2 = apply_row_impulses(c.row_ij, c.row_frame, c.row_r, 0, nc, one_pass, engine.inv_m)
+    norm2 += apply_row_impulses(b.row_ij, b.row_frame, b.row_r, 0, n, one_pass, engine.inv_m)
+    grouped = start.copy()
+    grouped_norm2 = warm_start(c, nc, b, n, grouped, engine.inv_m, True, parallel,
+                                np.zeros((N_GROUPS, 3)))
+    assert not np.array_equal(one_pass, start)
+    np.testing.assert_array_equal(grouped, one_pass)
+    assert grouped_norm2 == pytest.approx(norm2, rel=1e-12)  # summed by group

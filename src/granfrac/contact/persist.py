@@ -33,6 +33,20 @@ from numba import njit
 
 from granfrac.nscd.local import frame_velocity
 
+# Below this angle cos θ rounds to 1 and sin θ to θ in double precision (θ²/2 < 2^-55 and
+# θ²/6 < 2^-56: under half an ulp), so these are the library's values without its two calls:
+# most of a quasi-static step's contacts turn by less (a median of 4e-9 rad on the paper's
+# linear branch).
+TINY_TURN = 2.0**-27
+
+
+@njit(cache=True, inline="always")
+def turn_cos_sin(turn):
+    """(cos turn, sin turn), exact to the last bit for turns below TINY_TURN too."""
+    if abs(turn) < TINY_TURN:
+        return 1.0, turn
+    return math.cos(turn), math.sin(turn)
+
 
 @njit(cache=True, inline="always")
 def advance_contact(k, c, row_ij, row_frame, row_lever, c_normal, c_point, c_gap, v_mean,
@@ -54,8 +68,7 @@ def advance_contact(k, c, row_ij, row_frame, row_lever, c_normal, c_point, c_gap
     if i < n_bodies:
         nx, ny = c_normal[c, 0], c_normal[c, 1]
         turn = 0.5 * h * (v_mean[i, 2] + v_mean[j, 2])
-        cos_t = math.cos(turn)
-        sin_t = math.sin(turn)
+        cos_t, sin_t = turn_cos_sin(turn)
         c_normal[c, 0] = cos_t * nx - sin_t * ny
         c_normal[c, 1] = sin_t * nx + cos_t * ny
 

@@ -94,9 +94,10 @@ def solve_interactions(v, inv_m, contacts, n_contacts, bonds, tol, max_iter, imp
     """
     n_bonds = bonds.start[N_GROUPS]
     n_interactions = n_contacts + (n_bonds if implicit_bonds else 0)
-    norm2 = _warm_start(contacts, n_contacts, bonds, n_bonds, v, inv_m, implicit_bonds)
     parallel = n_interactions >= PARALLEL_SWEEP_SIZE
     sums = scratch.sums
+    norm2 = warm_start(contacts, n_contacts, bonds, n_bonds, v, inv_m, implicit_bonds, parallel,
+                        sums)
     marks_in = scratch.marks[0]
     marks_out = scratch.marks[1]
     marks_out[:] = 0
@@ -154,14 +155,42 @@ def solve_interactions(v, inv_m, contacts, n_contacts, bonds, tol, max_iter, imp
 
 
 @njit(cache=True)
-def _warm_start(contacts, n_contacts, bonds, n_bonds, v, inv_m, implicit_bonds):
+def warm_start(contacts, n_contacts, bonds, n_bonds, v, inv_m, implicit_bonds, parallel, sums):
     """Apply the rows' warm-start impulses (the explicit bonds' forces too); return the Σ|r|²
-    of those the sweeps solve."""
-    norm2 = apply_row_impulses(contacts.row_ij, contacts.row_frame, contacts.row_r, 0,
-                               n_contacts, v, inv_m)
-    bond_norm2 = apply_row_impulses(bonds.row_ij, bonds.row_frame, bonds.row_r, 0, n_bonds, v,
-                                    inv_m)
+    of those the sweeps solve (sums (N_GROUPS, 3): scratch).
+
+    The contacts, then the cohesive interactions, each group by group: the two blocks (at once
+    when ``parallel``: they share no body), then the shared group. Each body so gets its
+    impulses in row order, contacts first, as from one pass over all the rows."""
+    _apply_groups(contacts.row_ij, contacts.row_frame, contacts.row_r, contacts.start, v, inv_m,
+                  parallel, sums)
+    norm2 = sums[0, 0] + sums[1, 0] + sums[2, 0]
+    _apply_groups(bonds.row_ij, bonds.row_frame, bonds.row_r, bonds.start, v, inv_m, parallel,
+                  sums)
+    bond_norm2 = sums[0, 0] + sums[1, 0] + sums[2, 0]
     return norm2 + bond_norm2 if implicit_bonds else norm2
+
+
+@njit(cache=True)
+def _apply_groups(row_ij, row_frame, row_r, start, v, inv_m, parallel, sums):
+    """The impulses of the rows of each group (``apply_row_impulses``), the blocks' at once
+    when ``parallel``; sums[g, 0] = their Σ|r|²."""
+    if parallel:
+        _apply_blocks_in_parallel(row_ij, row_frame, row_r, start, v, inv_m, sums)
+    else:
+        for block in range(N_BLOCKS):
+            sums[block, 0] = apply_row_impulses(row_ij, row_frame, row_r, start[block],
+                                                start[block + 1], v, inv_m)
+    sums[SHARED, 0] = apply_row_impulses(row_ij, row_frame, row_r, start[SHARED],
+                                         start[SHARED + 1], v, inv_m)
+
+
+@njit(cache=True, parallel=True)
+def _apply_blocks_in_parallel(row_ij, row_frame, row_r, start, v, inv_m, sums):
+    """The two blocks' warm starts at once (they share no body: nscd.blocks)."""
+    for block in prange(N_BLOCKS):
+        sums[block, 0] = apply_row_impulses(row_ij, row_frame, row_r, start[block],
+                                            start[block + 1], v, inv_m)
 
 
 @njit(cache=True)
