@@ -31,7 +31,7 @@ import math
 
 from numba import njit
 
-from granfrac.nscd.local import frame_velocity
+from granfrac.nscd.local import frame_velocity, unsigned
 
 # Below this angle cos θ rounds to 1 and sin θ to θ in double precision (θ²/2 < 2^-55 and
 # θ²/6 < 2^-56: under half an ulp), so these are the library's values without its two calls:
@@ -55,8 +55,9 @@ def advance_contact(k, c, row_ij, row_frame, row_lever, c_normal, c_point, c_gap
     (fields of ContactArrays, nscd.interactions) updated in place from row k of the step (its
     bodies, frame and lever arms at the step's start). v_mean (n_rows, 3): θ-mean velocities
     of the step."""
-    i = row_ij[k, 0]
-    j = row_ij[k, 1]
+    grains = row_ij[k, 0] < n_bodies
+    i = unsigned(row_ij[k, 0])
+    j = unsigned(row_ij[k, 1])
     rix, riy, rjx, rjy = row_lever[k, 0], row_lever[k, 1], row_lever[k, 2], row_lever[k, 3]
     un, _ = frame_velocity(v_mean, i, j, row_frame, k)
     c_gap[c] += h * un
@@ -65,7 +66,7 @@ def advance_contact(k, c, row_ij, row_frame, row_lever, c_normal, c_point, c_gap
     py = v_mean[i, 1] + v_mean[i, 2] * rix + v_mean[j, 1] + v_mean[j, 2] * rjx
     c_point[c, 0] += 0.5 * h * px
     c_point[c, 1] += 0.5 * h * py
-    if i < n_bodies:
+    if grains:
         nx, ny = c_normal[c, 0], c_normal[c, 1]
         turn = 0.5 * h * (v_mean[i, 2] + v_mean[j, 2])
         cos_t, sin_t = turn_cos_sin(turn)

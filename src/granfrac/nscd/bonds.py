@@ -24,7 +24,7 @@ from numba import njit, prange
 
 from granfrac.nscd.blocks import N_GROUPS
 from granfrac.nscd.local import (apply_frame_impulse, frame_delassus, frame_velocity,
-                                 rows_to_visit, set_frame)
+                                 rows_to_visit, set_frame, unsigned)
 from granfrac.slices import N_SLICES, slice_bounds
 
 # Columns of an interaction's constants in sweep order (BondArrays.row_const): its cohesion
@@ -100,18 +100,18 @@ def order_constants(bonds):
 
 
 @njit(cache=True, inline="always")
-def _cohesion_points(k, row_ij, const, q, rot):
-    """World positions (xi, yi, xj, yj) of the cohesion points of row k."""
-    xi, yi = _world_point(q, rot, row_ij[k, 0], const[k, PI_X], const[k, PI_Y])
-    xj, yj = _world_point(q, rot, row_ij[k, 1], const[k, PJ_X], const[k, PJ_Y])
+def _cohesion_points(k, i, j, const, q, rot):
+    """World positions (xi, yi, xj, yj) of the cohesion points of row k, on bodies i and j."""
+    xi, yi = _world_point(q, rot, i, const[k, PI_X], const[k, PI_Y])
+    xj, yj = _world_point(q, rot, j, const[k, PJ_X], const[k, PJ_Y])
     return xi, yi, xj, yj
 
 
 @njit(cache=True, inline="always")
-def _set_law_row(k, const, xi, yi, xj, yj, length, q, inv_m, h, theta, dn, dt, row_ij,
+def _set_law_row(k, i, j, const, xi, yi, xj, yj, length, q, inv_m, h, theta, dn, dt,
                  row_frame, row_law):
     """``_set_row`` with A = h (h θ K + C) and h K Δ from row k's constants and Δ = (dn, dt)."""
-    _set_row(k, row_ij[k, 0], row_ij[k, 1], xi, yi, xj, yj, length, q, inv_m,
+    _set_row(k, i, j, xi, yi, xj, yj, length, q, inv_m,
              h * (h * theta * const[k, KN] + const[k, CN]),
              h * (h * theta * const[k, KT] + const[k, CT]), h * const[k, KN] * dn,
              h * const[k, KT] * dt, row_frame, row_law)
@@ -126,10 +126,12 @@ def assemble_bonds(n_intact, b_order, b_delta, b_r, q, rot, inv_m, h, theta, row
     end_bonds writes the same frames and laws for the next step, so this runs only when the
     rows are new (the first step, a new sweep order, a scene changed from outside)."""
     for k in prange(n_intact):
-        b = b_order[k]
-        xi, yi, xj, yj = _cohesion_points(k, row_ij, row_const, q, rot)
-        _set_law_row(k, row_const, xi, yi, xj, yj, _distance(xi, yi, xj, yj), q, inv_m, h,
-                     theta, b_delta[b, 0], b_delta[b, 1], row_ij, row_frame, row_law)
+        b = unsigned(b_order[k])
+        i = unsigned(row_ij[k, 0])
+        j = unsigned(row_ij[k, 1])
+        xi, yi, xj, yj = _cohesion_points(k, i, j, row_const, q, rot)
+        _set_law_row(k, i, j, row_const, xi, yi, xj, yj, _distance(xi, yi, xj, yj), q, inv_m,
+                     h, theta, b_delta[b, 0], b_delta[b, 1], row_frame, row_law)
         row_r[k, 0] = b_r[b, 0]
         row_r[k, 1] = b_r[b, 1]
 
@@ -161,9 +163,9 @@ def sweep_bonds(bonds, first, last, v, inv_m, marks_in, marks_out, level2, local
     visit = bonds.row_visit
     end = rows_to_visit(ij, visit, first, last, marks_in, local)
     for m in range(first, end):
-        k = visit[m] if local else m
-        i = ij[k, 0]
-        j = ij[k, 1]
+        k = unsigned(visit[m] if local else m)
+        i = unsigned(ij[k, 0])
+        j = unsigned(ij[k, 1])
         un, ut = frame_velocity(v, i, j, frame, k)
         res_n = r[k, 0] + law[k, 6] + law[k, 4] * un
         res_t = r[k, 1] + law[k, 7] + law[k, 5] * ut
@@ -201,10 +203,11 @@ def end_bonds(n_intact, b_order, b_delta, b_broken, b_r, q, rot, v_start, v, inv
         elastic = released = damped = 0.0
         n_new = 0
         first, last = slice_bounds(s, n_intact)
-        for k in range(first, last):
-            b = b_order[k]
-            i = row_ij[k, 0]
-            j = row_ij[k, 1]
+        for m in range(first, last):
+            k = unsigned(m)
+            b = unsigned(b_order[k])
+            i = unsigned(row_ij[k, 0])
+            j = unsigned(row_ij[k, 1])
             b_r[b, 0] = row_r[k, 0]
             b_r[b, 1] = row_r[k, 1]
             un1, ut1 = frame_velocity(v, i, j, row_frame, k)
@@ -213,7 +216,7 @@ def end_bonds(n_intact, b_order, b_delta, b_broken, b_r, q, rot, v_start, v, inv
             ut = ut1 if implicit else ut0
             damped += h * (const[k, CN] * un * (theta * un1 + (1.0 - theta) * un0)
                            + const[k, CT] * ut * (theta * ut1 + (1.0 - theta) * ut0))
-            xi, yi, xj, yj = _cohesion_points(k, row_ij, const, q, rot)
+            xi, yi, xj, yj = _cohesion_points(k, i, j, const, q, rot)
             length = _distance(xi, yi, xj, yj)
             dt = b_delta[b, 1] + h * (theta * ut1 + (1.0 - theta) * ut0)
             dn = length - const[k, L0]
@@ -226,8 +229,8 @@ def end_bonds(n_intact, b_order, b_delta, b_broken, b_r, q, rot, v_start, v, inv
                 n_new += 1
             else:
                 elastic += energy
-                _set_law_row(k, const, xi, yi, xj, yj, length, q, inv_m, h, theta, dn, dt,
-                             row_ij, row_frame, row_law)
+                _set_law_row(k, i, j, const, xi, yi, xj, yj, length, q, inv_m, h, theta, dn, dt,
+                             row_frame, row_law)
         sums[s, 0] = elastic
         sums[s, 1] = released
         sums[s, 2] = damped

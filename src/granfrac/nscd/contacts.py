@@ -30,7 +30,7 @@ from numba import njit, prange
 from granfrac.contact.persist import advance_contact
 from granfrac.nscd.energy import contact_work
 from granfrac.nscd.local import (apply_frame_impulse, frame_delassus, frame_velocity,
-                                 rows_to_visit, set_frame)
+                                 rows_to_visit, set_frame, unsigned)
 from granfrac.slices import N_SLICES, slice_bounds
 
 # Column of a contact row's law that holds its Signorini bound.
@@ -50,9 +50,9 @@ def assemble_contacts(n_contacts, c_order, c_i, c_j, c_normal, c_point, c_gap, c
     arrays.)
     """
     for k in prange(n_contacts):
-        c = c_order[k]
-        i = c_i[c]
-        j = c_j[c]
+        c = unsigned(c_order[k])
+        i = unsigned(c_i[c])
+        j = unsigned(c_j[c])
         rix = c_point[c, 0] - q[i, 0]
         riy = c_point[c, 1] - q[i, 1]
         rjx = c_point[c, 0] - q[j, 0]
@@ -125,9 +125,9 @@ def sweep_contacts(contacts, first, last, v, inv_m, marks_in, marks_out, level2,
     visit = contacts.row_visit
     end = rows_to_visit(ij, visit, first, last, marks_in, local)
     for m in range(first, end):
-        k = visit[m] if local else m
-        i = ij[k, 0]
-        j = ij[k, 1]
+        k = unsigned(visit[m] if local else m)
+        i = unsigned(ij[k, 0])
+        j = unsigned(ij[k, 1])
         unmin = law[k, UNMIN]
         w_nn, w_nt, w_tt = law[k, 0], law[k, 1], law[k, 2]
         un, ut = frame_velocity(v, i, j, frame, k)
@@ -160,8 +160,9 @@ def end_contacts(n_contacts, c_order, row_ij, row_frame, row_lever, row_r, c_r, 
     for s in prange(N_SLICES):
         friction = shocks = walls = 0.0
         first, last = slice_bounds(s, n_contacts)
-        for k in range(first, last):
-            c = c_order[k]
+        for m in range(first, last):
+            k = unsigned(m)
+            c = unsigned(c_order[k])
             c_r[c, 0] = row_r[k, 0]
             c_r[c, 1] = row_r[k, 1]
             d_friction, d_shocks, w_walls = contact_work(k, row_ij, row_frame, row_r, v_start,

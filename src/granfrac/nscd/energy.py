@@ -17,19 +17,20 @@ from __future__ import annotations
 
 from numba import njit
 
-from granfrac.nscd.local import frame_velocity
+from granfrac.nscd.local import frame_velocity, unsigned
 
 
 @njit(cache=True, inline="always")
 def contact_work(k, row_ij, row_frame, row_r, v_start, v_end, theta, n_bodies):
     """(D_friction, D_shocks, W_walls) of contact row k over the step just taken."""
-    i = row_ij[k, 0]
-    j = row_ij[k, 1]
+    wall = row_ij[k, 0] >= n_bodies
+    i = unsigned(row_ij[k, 0])
+    j = unsigned(row_ij[k, 1])
     un1, ut1 = frame_velocity(v_end, i, j, row_frame, k)
     un0, ut0 = frame_velocity(v_start, i, j, row_frame, k)
     rn, rt = row_r[k, 0], row_r[k, 1]
     walls = 0.0
-    if i >= n_bodies:
+    if wall:
         nx, ny = row_frame[k, 0], row_frame[k, 1]
         walls = (rn * nx - rt * ny) * v_end[i, 0] + (rn * ny + rt * nx) * v_end[i, 1]
     return (-rt * (theta * ut1 + (1.0 - theta) * ut0), -rn * (theta * un1 + (1.0 - theta) * un0),

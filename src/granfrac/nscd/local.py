@@ -20,10 +20,20 @@ as its *frame* row (n_x, n_y, r_i × n, r_i × t, r_j × n, r_j × t), which eve
 
 from __future__ import annotations
 
+import numpy as np
 from numba import njit
 
 # Columns of a frame row.
 FRAME_SIZE = 6
+
+
+@njit(cache=True, inline="always")
+def unsigned(index):
+    """``index`` as an unsigned integer. Numba indexes an array with a signed integer through
+    a test for a negative index (counted from the end); an unsigned one goes straight to the
+    element. The sweeps' indices are never negative, and their updates form a chain of
+    dependent loads and stores, whose every instruction counts: about 4% of a full sweep."""
+    return np.uint64(index)
 
 
 @njit(cache=True, inline="always")
@@ -82,10 +92,12 @@ def apply_row_impulses(row_ij, row_frame, row_r, first, last, v, inv_m):
     """Add the velocity changes of the impulses of rows first:last (bodies row_ij, frames
     row_frame, impulses row_r): the warm start of a sweep. Return their Σ|r|²."""
     norm = 0.0
-    for k in range(first, last):
+    for m in range(first, last):
+        k = unsigned(m)
         rn = row_r[k, 0]
         rt = row_r[k, 1]
-        apply_frame_impulse(v, inv_m, row_ij[k, 0], row_ij[k, 1], row_frame, k, rn, rt)
+        apply_frame_impulse(v, inv_m, unsigned(row_ij[k, 0]), unsigned(row_ij[k, 1]), row_frame,
+                            k, rn, rt)
         norm += rn * rn + rt * rt
     return norm
 
@@ -100,5 +112,5 @@ def rows_to_visit(row_ij, visit, first, last, marks, local):
     end = first
     for k in range(first, last):
         visit[end] = k
-        end += marks[row_ij[k, 0]] | marks[row_ij[k, 1]]
+        end += marks[unsigned(row_ij[k, 0])] | marks[unsigned(row_ij[k, 1])]
     return end
