@@ -31,8 +31,9 @@ FRAME_SIZE = 6
 def unsigned(index):
     """``index`` as an unsigned integer. Numba indexes an array with a signed integer through
     a test for a negative index (counted from the end); an unsigned one goes straight to the
-    element. The sweeps' indices are never negative, and their updates form a chain of
-    dependent loads and stores, whose every instruction counts: about 4% of a full sweep."""
+    element. The kernels' row, pair and body indices are never negative, and a sweep's updates
+    form a chain of dependent loads and stores whose every instruction counts: 5 to 8% of a
+    solve, more of the element-wise kernels (docs/performance.md)."""
     return np.uint64(index)
 
 

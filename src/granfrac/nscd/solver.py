@@ -161,7 +161,9 @@ def warm_start(contacts, n_contacts, bonds, n_bonds, v, inv_m, implicit_bonds, p
 
     The contacts, then the cohesive interactions, each group by group: the two blocks (at once
     when ``parallel``: they share no body), then the shared group. Each body so gets its
-    impulses in row order, contacts first, as from one pass over all the rows."""
+    impulses in row order, contacts first, as from one pass over all the rows. (The Σ|r|², summed
+    by group, may differ in its last bits from one pass's; it sets only the first sweep's
+    marking level, whose marks no local sweep reads: FULL_FIRST > 1.)"""
     _apply_groups(contacts.row_ij, contacts.row_frame, contacts.row_r, contacts.start, v, inv_m,
                   parallel, sums)
     norm2 = sums[0, 0] + sums[1, 0] + sums[2, 0]
