@@ -28,12 +28,14 @@ test-slow: .venv
 test-all: .venv
 	$(PYTEST)
 
+# The quick benchmarks, which need nothing but the repository (under a minute once compiled):
+# one step of settled piles, the demo's sample under load, the cost of a checkpoint. The others
+# take a run folder (kernels, scale, solve, sweep, versus) or are studies of their own
+# (accuracy, fidelity, stability, shapes, memory, compile, pack): the docs give their commands.
 bench: .venv
-	@for script in bench/*.py; do \
-		[ -e "$$script" ] || continue; \
-		echo "== $$script"; \
-		$(PYTHON) "$$script" || exit 1; \
-	done
+	$(PYTHON) bench/step.py --steps 30 --settle 100 --sizes 1000 5000
+	$(PYTHON) bench/load.py
+	$(PYTHON) bench/checkpoint.py
 
 lint: .venv
 	$(PYTHON) -m compileall -q src tests

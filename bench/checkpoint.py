@@ -19,6 +19,7 @@ from memory import OUT, base_packing
 from granfrac.io.pack import read_pack, write_pack
 from granfrac.progress import null_progress
 from granfrac.stages import load
+from granfrac.stages.labtests import drive_walls
 from granfrac.stages.sample import box_size, tiled
 from granfrac.state import WALL_TOP
 
@@ -39,7 +40,7 @@ def main() -> None:
                    dict(stored.attrs, n_particles=bodies.n))
         scene = load.load_scene(run_dir, null_progress)
         engine = scene.engine
-        load.drive_walls(engine, scene.config.loading.velocity)
+        drive_walls(engine, scene.config.loading.velocity)
         width, height = box_size(walls)
         test = load.Test(width=width, height=height,
                          top0=float(engine.q[engine.n_bodies + WALL_TOP, 1]))
@@ -50,7 +51,7 @@ def main() -> None:
             path = run_dir / "load.h5"
             start = time.perf_counter()
             load._write(path, engine, test, scene.config.to_yaml(), scene.bonded.seed,
-                        scene.bonds_path, "running", "", [])
+                        scene.bonds_path, "running", "", [], scene.lab)
             elapsed = time.perf_counter() - start
             print(f"{bodies.n:>6} {held:>9} {path.stat().st_size / 2**20:>8.1f} "
                   f"{elapsed:>8.3f}", flush=True)
