@@ -29,10 +29,7 @@ from pathlib import Path
 import numpy as np
 
 import granfrac.nscd.engine as engine_module
-from granfrac.progress import null_progress
-from granfrac.stages.labtests import drive_walls
-from granfrac.stages.load import Test, load_scene, resume_state
-from sweep import copied, restore
+from sweep import copied, restore, resumed_scene
 
 # The kernels of a step without a narrow phase, as the engine module names them.
 KERNELS = ("assemble_contacts", "solve_interactions", "update_positions", "update_rotations",
@@ -120,13 +117,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--calls", type=int, default=50, help="calls timed per repeat")
     args = parser.parse_args()
-    scene = load_scene(args.run_dir, null_progress, [])
-    engine = scene.engine
-    resume_state(args.run_dir / "load.h5", engine, Test(width=0.0, height=0.0, top0=0.0),
-                 scene.config.loading.snapshot_every)
-    drive_walls(engine, scene.config.loading.velocity)
-    for _ in range(max(args.warmup, 1)):
-        engine.step()
+    engine = resumed_scene(args.run_dir, max(args.warmup, 1)).engine
     with tempfile.TemporaryDirectory() as folder:
         if args.against:
             import_against(args.against.resolve(), Path(folder))

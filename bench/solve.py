@@ -20,10 +20,7 @@ from pathlib import Path
 
 import granfrac.nscd.engine as engine_module
 from granfrac.nscd.blocks import N_GROUPS
-from granfrac.progress import null_progress
-from granfrac.stages.labtests import drive_walls
-from granfrac.stages.load import Test, load_scene, resume_state
-from sweep import by_name, copied, restore
+from sweep import by_name, copied, restore, resumed_scene
 
 
 def main() -> None:
@@ -37,13 +34,7 @@ def main() -> None:
                         metavar="KEY=VALUE", help="a load-stage key, as `granfrac load --set`")
     args = parser.parse_args()
     levels = [float(level) for level in args.levels.split(",")]
-    scene = load_scene(args.run_dir, null_progress, args.overrides)
-    engine = scene.engine
-    resume_state(args.run_dir / "load.h5", engine, Test(width=0.0, height=0.0, top0=0.0),
-                 scene.config.loading.snapshot_every)
-    drive_walls(engine, scene.config.loading.velocity)
-    for _ in range(max(args.warmup, 1)):
-        engine.step()
+    engine = resumed_scene(args.run_dir, max(args.warmup, 1), args.overrides).engine
     solve = engine_module.solve_interactions
     totals = {level: [0.0, 0, 0] for level in levels}  # seconds, sweeps, updates
     interactions = []

@@ -27,16 +27,23 @@ from granfrac.stages.labtests import drive_walls
 from granfrac.stages.load import Test, load_scene, resume_state
 
 
-def caught_problem(run_dir: Path, warmup: int) -> tuple:
-    """The arguments of the solver at the step after ``warmup`` steps from the checkpoint, with
-    copies of every array they hold."""
-    scene = load_scene(run_dir, null_progress)
+def resumed_scene(run_dir: Path, warmup: int, overrides=()):
+    """The load scene of run_dir resumed from the last checkpoint of its load.h5 (as ``granfrac
+    load --resume`` does), its walls driven, after ``warmup`` more steps."""
+    scene = load_scene(run_dir, null_progress, overrides)
     engine = scene.engine
     resume_state(run_dir / "load.h5", engine, Test(width=0.0, height=0.0, top0=0.0),
                  scene.config.loading.snapshot_every)
     drive_walls(engine, scene.config.loading.velocity)
     for _ in range(warmup):
         engine.step()
+    return scene
+
+
+def caught_problem(run_dir: Path, warmup: int) -> tuple:
+    """The arguments of the solver at the step after ``warmup`` steps from the checkpoint, with
+    copies of every array they hold."""
+    engine = resumed_scene(run_dir, warmup).engine
     solve = engine_module.solve_interactions
     caught = {}
 
