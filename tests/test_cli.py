@@ -6,6 +6,7 @@ from __future__ import annotations
 import importlib
 import io
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -17,6 +18,7 @@ from click.testing import CliRunner
 
 from granfrac import __version__, cli as cli_module
 from granfrac.cli import cli
+from granfrac.compiling import NOTICE
 from granfrac.config import Config
 from granfrac.progress import make_reporter
 
@@ -38,6 +40,9 @@ FAKE_STAGE = textwrap.dedent("""
             raise SimulationError("the sample diverged", step=7, cause="nan")
         if behaviour == "interrupt":
             raise KeyboardInterrupt
+        if behaviour == "compile":
+            from numba import njit
+            njit(lambda x: x + 1)(1)
         return Path("written") / "file.h5"
 """)
 
@@ -264,6 +269,20 @@ def test_an_interrupt_exits_130(stage):
     result = _invoke("bond", str(_make_run("a", 1_000_000)))
     assert result.exit_code == 130
     assert "interrupted" in result.output
+
+
+def test_a_compilation_is_announced_and_summed_up(stage):
+    stage.behaviour = "compile"
+    result = _invoke("bond", str(_make_run("a", 1_000_000)))
+    assert result.exit_code == 0
+    assert f"\n{NOTICE}\n" in result.output
+    assert re.search(r"\ncompiled 1 kernel in \d+ s \(cached for the next runs\)\n", result.output)
+
+
+def test_nothing_is_said_of_compiling_when_nothing_compiles(stage):
+    result = _invoke("bond", str(_make_run("a", 1_000_000)))
+    assert result.exit_code == 0
+    assert "compil" not in result.output
 
 
 # --- the progress reporter --------------------------------------------------------------------
