@@ -7,11 +7,8 @@ with ``--against SRC`` (the ``src`` folder of another checkout, e.g. a ``git wor
 commit before) in turn with that checkout's kernel of the same name, imported under another
 package name so that both live in one process: the machine's drift, which moves whole runs by
 tens of percent, then slows both alike. Prints the minimum ms per call of each and whether the
-two leave the same bits in every output array (the solver's scratch is each checkout's own,
-from its factory, and the rows a local sweep listed are not compared: what lies past the list's
-end depends on how it was made). Run it first against an identical copy (a worktree of this
-commit): that gives its resolution, kernel by kernel; the solve has read up to twice as slow in
-the copy within one process (docs/performance.md), and then it is not resolved at all.
+two leave the same bits in every output array. Run it first against an identical copy (a
+worktree of this commit): that gives its resolution, kernel by kernel (docs/performance.md).
 
     .venv/bin/python bench/kernels.py runs/lin20k --against ../before/src [--warmup 20]
                                       [--repeats 7] [--calls 50]
@@ -40,11 +37,6 @@ KERNELS = ("assemble_contacts", "solve_interactions", "update_positions", "updat
            "end_contacts")
 BOND_KERNELS = ("end_bonds",)
 AGAINST = "granfrac_against"
-# Kernels whose last argument is scratch that they own the layout of (each checkout gets its
-# own, from its factory); it is neither restored nor compared.
-SCRATCH = {"solve_interactions": ("nscd.solver", "sweep_scratch")}
-# The fields of the records that a local sweep uses as scratch (nscd.local.rows_to_visit).
-LOCAL_SCRATCH = ("row_visit",)
 
 
 def import_against(src: Path, folder: Path):
@@ -62,15 +54,6 @@ def counterpart(kernel, package: str):
     """The function of the same name and module in the other package."""
     module = kernel.py_func.__module__.replace("granfrac", package, 1)
     return getattr(importlib.import_module(module), kernel.__name__)
-
-
-def with_own_scratch(name: str, args: tuple, package: str) -> tuple:
-    """args with the scratch of a SCRATCH kernel made anew by package's factory."""
-    if name not in SCRATCH:
-        return args
-    module, factory = SCRATCH[name]
-    n_rows = args[0].shape[0]
-    return args[:-1] + (getattr(importlib.import_module(f"{package}.{module}"), factory)(n_rows),)
 
 
 def catch_step(engine) -> dict:
@@ -97,15 +80,12 @@ def catch_step(engine) -> dict:
 
 
 def arrays_of(args) -> list[np.ndarray]:
-    """The arrays of args and of their records, but the local sweeps' scratch fields."""
     out = []
     for arg in args:
         if isinstance(arg, np.ndarray):
             out.append(arg)
         elif isinstance(arg, tuple):
-            names = getattr(arg, "_fields", ("",) * len(arg))
-            out.extend(field for name, field in zip(names, arg)
-                       if isinstance(field, np.ndarray) and name not in LOCAL_SCRATCH)
+            out.extend(field for field in arg if isinstance(field, np.ndarray))
     return out
 
 
@@ -151,17 +131,13 @@ def main() -> None:
             if args.against:
                 variants["against"] = counterpart(kernel, AGAINST)
             work = {tag: tuple(copied(a) for a in saved) for tag in variants}
-            if args.against:
-                work["against"] = with_own_scratch(name, work["against"], AGAINST)
             for tag, function in variants.items():  # compile, and the outputs to compare
                 function(*work[tag])
-            compared = len(saved) - (name in SCRATCH)
-            written = [k for k in changed(work["this"], saved) if k < compared]
+            written = changed(work["this"], saved)
             same = ""
             if args.against:
                 bits = all(np.array_equal(a, b) for a, b in
-                           zip(arrays_of(work["this"][:compared]),
-                               arrays_of(work["against"][:compared])))
+                           zip(arrays_of(work["this"]), arrays_of(work["against"])))
                 same = f"  same bits: {bits}"
             best = {tag: np.inf for tag in variants}
             for repeat in range(args.repeats):
