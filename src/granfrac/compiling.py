@@ -18,7 +18,7 @@ from typing import Callable, Iterator
 from numba.core import event
 
 NOTICE = ("compiling the kernels for this machine: the first run after an install or an update "
-          "waits a few minutes for it, once (later runs load them from Numba's cache)")
+          "waits one to three minutes for it, once (later runs load them from Numba's cache)")
 
 
 class _CompileListener(event.Listener):
