@@ -1,5 +1,6 @@
 """The notice of Numba's compilations (granfrac.compiling): said once at the first, the
-outermost compilations timed, nothing said when nothing compiles or after an error."""
+outermost compilations timed, nothing said when nothing compiles, no summary after an error,
+nothing heard after the block."""
 
 from __future__ import annotations
 
@@ -45,13 +46,20 @@ def test_kernels_already_compiled_say_nothing():
     assert said == []
 
 
-def test_no_summary_after_an_error_and_no_listening_after_the_block():
-    outer, inner = _new_kernels()
+def test_no_summary_after_an_error():
+    _, inner = _new_kernels()
     said = []
     with pytest.raises(ZeroDivisionError):
         with compile_notice(said.append):
             inner(1.0)
             raise ZeroDivisionError
     assert said == [NOTICE]
+
+
+def test_nothing_is_heard_after_the_block():
+    outer, _ = _new_kernels()
+    said = []
+    with compile_notice(said.append):
+        pass
     outer(1.0)
-    assert said == [NOTICE]
+    assert said == []
