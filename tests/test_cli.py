@@ -350,6 +350,18 @@ def test_a_bounded_eta_says_so_and_steps_per_second_follow_the_phase():
     assert "1000 steps/s" in last
 
 
+def test_rates_and_etas_leave_out_the_paused_time():
+    """20 s of a phase's 30 s spent compiling: its rate is that of the other 10 s, its elapsed
+    time the wall's."""
+    stream, clock, paused = io.StringIO(), _Clock(), [0.0]
+    with make_reporter(stream, interval=5.0, clock=clock, paused=lambda: paused[0]) as progress:
+        progress("deposit", 0, 100, steps=0)
+        clock.now, paused[0] = 30.0, 20.0
+        progress("deposit", 50, 100, steps=500)
+    last = stream.getvalue().splitlines()[-1]
+    assert "elapsed 0:00:30 eta 0:00:10 50 steps/s" in last
+
+
 def test_signals_in_a_stop_block_are_counted_and_raised_at_its_end():
     import signal
 

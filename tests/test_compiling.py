@@ -8,6 +8,7 @@ import itertools
 
 import pytest
 from numba import njit
+from numba.core import event
 
 from granfrac.compiling import NOTICE, compile_notice
 
@@ -63,3 +64,17 @@ def test_nothing_is_heard_after_the_block():
         pass
     outer(1.0)
     assert said == []
+
+
+def test_the_seconds_so_far_count_the_compilation_under_way():
+    """What the progress lines leave out of their rates: the compiling time on the clock,
+    growing during a compilation and still after it."""
+    now = [0.0]
+    with compile_notice(lambda text: None, clock=lambda: now[0]) as compiling:
+        now[0] = 1.0
+        event.start_event("numba:compile")
+        now[0] = 4.0
+        assert compiling.seconds_so_far() == 3.0
+        event.end_event("numba:compile")
+        now[0] = 10.0
+        assert compiling.seconds_so_far() == 3.0

@@ -272,14 +272,15 @@ def _stage(command: str):
 
 def _run(call) -> None:
     """Call a stage with a progress reporter on stderr, saying there when Numba compiles
-    (granfrac.compiling); print the path it wrote."""
+    (granfrac.compiling, whose time the progress rates leave out); print the path it wrote."""
     from granfrac.compiling import compile_notice
     from granfrac.progress import make_reporter
     from granfrac.stages.interrupt import terminate_as_interrupt
 
     _show_warnings()
-    with (terminate_as_interrupt(), compile_notice(lambda text: click.echo(text, err=True)),
-          make_reporter(sys.stderr) as progress):
+    with (terminate_as_interrupt(),
+          compile_notice(lambda text: click.echo(text, err=True)) as compiling,
+          make_reporter(sys.stderr, paused=compiling.seconds_so_far) as progress):
         path = call(progress)
     click.echo(str(path))
 

@@ -6,7 +6,8 @@ an install or an update so spends one to three minutes compiling before its firs
 line, and later ones, of kernels that only a later phase calls, in the middle of a stage. Numba
 sends a ``numba:compile`` event around each compilation, and none when it loads a kernel from
 its cache: ``compile_notice`` listens for them during a command, says at the first one what the
-wait is, and at the end how many kernels were compiled in how long.
+wait is, and at the end how many kernels were compiled in how long; meanwhile it counts the
+seconds spent compiling, which the progress lines leave out of their rates and ETAs.
 """
 
 from __future__ import annotations
@@ -45,16 +46,23 @@ class _CompileListener(event.Listener):
         if self._depth == 0:
             self.seconds += self._clock() - self._started
 
+    def seconds_so_far(self) -> float:
+        """The seconds spent compiling so far, the compilation under way included."""
+        if self._depth == 0:
+            return self.seconds
+        return self.seconds + self._clock() - self._started
+
 
 @contextmanager
 def compile_notice(say: Callable[[str], None],
-                   clock: Callable[[], float] = time.monotonic) -> Iterator[None]:
+                   clock: Callable[[], float] = time.monotonic) -> Iterator[_CompileListener]:
     """Within the block, ``say`` NOTICE when Numba starts its first compilation, and after the
     block (if it ends without an error) how many kernels it compiled and in how many seconds.
-    Nothing is said when every kernel came from the cache."""
+    Nothing is said when every kernel came from the cache. Yields the listener, whose
+    ``seconds_so_far()`` counts the compiling time on ``clock``."""
     listener = _CompileListener(say, clock)
     with event.install_listener("numba:compile", listener):
-        yield
+        yield listener
     if listener.kernels:
         kernels = f"{listener.kernels} kernel" + ("s" if listener.kernels > 1 else "")
         say(f"compiled {kernels} in {listener.seconds:.0f} s (cached for the next runs)")

@@ -6,7 +6,9 @@ unit (steps, strain; ``total`` None when unknown) and ``fields`` are a few short
 (``phi=0.81, iters=42``). ``until`` names ``total`` when it is a bound that the phase may stop
 well before (the load's ``max_strain``): the ETA is then shown as what it is, an upper bound,
 ``eta <= 1:02:03 (to max_strain)``. A ``steps`` field (the step count) adds the steps per
-second since the phase began. A stage prints nothing itself.
+second since the phase began. A stage prints nothing itself. Rates and ETAs leave out the
+time that ``paused`` counts (the command line's: Numba compiling, granfrac.compiling), which
+says nothing of how fast the phase goes; the elapsed time is the wall's.
 """
 
 from __future__ import annotations
@@ -28,15 +30,17 @@ def null_progress(phase: str, done: float, total: float | None, until: str | Non
 
 
 def make_reporter(stream: TextIO, *, interval: float = 5.0,
-                  clock: Callable[[], float] = time.monotonic) -> "Reporter":
+                  clock: Callable[[], float] = time.monotonic,
+                  paused: Callable[[], float] = lambda: 0.0) -> "Reporter":
     """A progress callback that writes to ``stream``; call its ``close()`` at the end.
 
     On a terminal: a live bar per phase with ETA and the fields. Elsewhere (CI, logs): a plain
-    line at most every ``interval`` seconds, plus the last state of each phase.
+    line at most every ``interval`` seconds, plus the last state of each phase. ``paused()``:
+    the seconds so far, on ``clock``, to leave out of the rates and ETAs.
     """
     if getattr(stream, "isatty", lambda: False)():
-        return _BarReporter(stream, clock)
-    return _LineReporter(stream, interval, clock)
+        return _BarReporter(stream, clock, paused)
+    return _LineReporter(stream, interval, clock, paused)
 
 
 class Reporter:
@@ -58,23 +62,26 @@ class Reporter:
 
 class _PhaseRate:
     """How fast a phase goes since it began (or resumed): its ``done`` and its steps per
-    second, from the first report of the phase."""
+    second, from the first report of the phase, over its time but the paused seconds."""
 
-    def __init__(self, now: float, done: float, steps: float | None) -> None:
-        self.start, self.done0, self.steps0 = now, done, steps
+    def __init__(self, now: float, paused: float, done: float, steps: float | None) -> None:
+        self.start, self.paused0, self.done0, self.steps0 = now, paused, done, steps
 
-    def eta(self, now: float, done: float, total: float | None) -> float | None:
+    def _running(self, now: float, paused: float) -> float:
+        return now - self.start - (paused - self.paused0)
+
+    def eta(self, now: float, paused: float, done: float, total: float | None) -> float | None:
         """Seconds to ``total`` at the mean rate so far, or None if it cannot be told."""
-        elapsed, gained = now - self.start, done - self.done0
-        if not total or elapsed <= 0 or gained <= 0:
+        running, gained = self._running(now, paused), done - self.done0
+        if not total or running <= 0 or gained <= 0:
             return None
-        return elapsed * (total - done) / gained
+        return running * (total - done) / gained
 
-    def steps_per_second(self, now: float, steps: float | None) -> float | None:
-        elapsed = now - self.start
-        if steps is None or self.steps0 is None or elapsed <= 0:
+    def steps_per_second(self, now: float, paused: float, steps: float | None) -> float | None:
+        running = self._running(now, paused)
+        if steps is None or self.steps0 is None or running <= 0:
             return None
-        return (steps - self.steps0) / elapsed
+        return (steps - self.steps0) / running
 
 
 def _eta_text(seconds: float | None, until: str | None) -> str:
@@ -96,20 +103,21 @@ class _LineReporter(Reporter):
     """Plain lines, throttled: ``[load] 0.0012/0.05 2% elapsed 0:01:02 eta <= 0:49:12 (to
     max_strain) 320 steps/s strain=...``."""
 
-    def __init__(self, stream: TextIO, interval: float, clock: Callable[[], float]) -> None:
-        self._stream, self._interval, self._clock = stream, interval, clock
+    def __init__(self, stream: TextIO, interval: float, clock: Callable[[], float],
+                 paused: Callable[[], float]) -> None:
+        self._stream, self._interval, self._clock, self._paused = stream, interval, clock, paused
         self._phase: str | None = None
-        self._rate = _PhaseRate(0.0, 0.0, None)
+        self._rate = _PhaseRate(0.0, 0.0, 0.0, None)
         self._last_line: float | None = None
         self._pending: str | None = None  # the latest state, if not yet written
 
     def __call__(self, phase: str, done: float, total: float | None, until: str | None = None,
                  **fields: float) -> None:
-        now = self._clock()
+        now, paused = self._clock(), self._paused()
         if phase != self._phase:
             self._write_pending()
-            self._phase, self._rate = phase, _PhaseRate(now, done, fields.get("steps"))
-        self._pending = self._line(phase, done, total, until, now, fields)
+            self._phase, self._rate = phase, _PhaseRate(now, paused, done, fields.get("steps"))
+        self._pending = self._line(phase, done, total, until, now, paused, fields)
         if self._last_line is None or now - self._last_line >= self._interval:
             self._write_pending()
             self._last_line = now
@@ -124,15 +132,15 @@ class _LineReporter(Reporter):
             self._pending = None
 
     def _line(self, phase: str, done: float, total: float | None, until: str | None,
-              now: float, fields: dict[str, float]) -> str:
+              now: float, paused: float, fields: dict[str, float]) -> str:
         parts = [f"[{phase}]"]
         if total:
             parts += [f"{_number(done)}/{_number(total)}", f"{100 * done / total:.0f}%"]
         else:
             parts.append(_number(done))
         parts.append(f"elapsed {_duration(now - self._rate.start)}")
-        parts.append(_eta_text(self._rate.eta(now, done, total), until))
-        parts.append(_rate_text(self._rate.steps_per_second(now, fields.get("steps"))))
+        parts.append(_eta_text(self._rate.eta(now, paused, done, total), until))
+        parts.append(_rate_text(self._rate.steps_per_second(now, paused, fields.get("steps"))))
         if fields:
             parts.append(_fields_text(fields))
         return " ".join(part for part in parts if part)
@@ -142,7 +150,8 @@ class _BarReporter(Reporter):
     """A rich progress bar per phase, with percentage, elapsed time, ETA (``eta <=`` and the
     bound's name when ``total`` is a bound), steps per second and the fields."""
 
-    def __init__(self, stream: TextIO, clock: Callable[[], float]) -> None:
+    def __init__(self, stream: TextIO, clock: Callable[[], float],
+                 paused: Callable[[], float]) -> None:
         from rich.console import Console
         from rich.progress import (BarColumn, Progress, TaskProgressColumn, TextColumn,
                                    TimeElapsedColumn, TimeRemainingColumn)
@@ -151,19 +160,20 @@ class _BarReporter(Reporter):
                              TimeElapsedColumn(), TextColumn("{task.fields[eta]}"),
                              TimeRemainingColumn(), TextColumn("{task.fields[info]}"),
                              console=Console(file=stream))
-        self._clock = clock
+        self._clock, self._paused = clock, paused
         self._tasks: dict[str, tuple[int, _PhaseRate]] = {}
         self._bar.start()
 
     def __call__(self, phase: str, done: float, total: float | None, until: str | None = None,
                  **fields: float) -> None:
-        now = self._clock()
+        now, paused = self._clock(), self._paused()
         if phase not in self._tasks:
             self._tasks[phase] = (self._bar.add_task(phase, total=total, eta="", info=""),
-                                  _PhaseRate(now, done, fields.get("steps")))
+                                  _PhaseRate(now, paused, done, fields.get("steps")))
         task, rate = self._tasks[phase]
         info = [f"(to {until})" if until else "",
-                _rate_text(rate.steps_per_second(now, fields.get("steps"))), _fields_text(fields)]
+                _rate_text(rate.steps_per_second(now, paused, fields.get("steps"))),
+                _fields_text(fields)]
         self._bar.update(task, completed=done, total=total, eta="eta <=" if until else "eta",
                          info=" ".join(part for part in info if part))
 
