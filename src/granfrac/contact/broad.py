@@ -93,20 +93,22 @@ def detect_pairs(q, radius_bound, n_bodies, wall_normal, wall_active, reach,
                 pair_j[count] = b
                 pair_key[count] = row * n_rows + b
                 count += 1
-    _sort_grain_pairs(pair_i, pair_j, pair_key, n_grain_pairs)
+    # np.int64: a count that may be a literal 0 would compile the sort a second time.
+    _sort_grain_pairs(pair_i, pair_j, pair_key, np.int64(n_grain_pairs))
     return count
 
 
 @njit(cache=True)
 def _sort_grain_pairs(pair_i, pair_j, pair_key, n):
-    """Sort the first n pairs by key (wall pairs, written after them, are sorted already)."""
+    """Sort the first n pairs by key (wall pairs, written after them, are sorted already).
+    Element by element: an array assigned to a slice compiles Numba's shape check and its
+    message, seconds of a first run (bench/compile.py)."""
     order = np.argsort(pair_key[:n], kind="mergesort")
-    tmp = pair_key[:n][order]
-    pair_key[:n] = tmp
-    tmp = pair_i[:n][order]
-    pair_i[:n] = tmp
-    tmp = pair_j[:n][order]
-    pair_j[:n] = tmp
+    key, first, second = pair_key[:n].copy(), pair_i[:n].copy(), pair_j[:n].copy()
+    for k in range(n):
+        pair_key[k] = key[order[k]]
+        pair_i[k] = first[order[k]]
+        pair_j[k] = second[order[k]]
 
 
 @njit(cache=True)

@@ -112,7 +112,7 @@ def solve_interactions(v, inv_m, contacts, n_contacts, bonds, tol, max_iter, imp
     change = 0.0
     updates = 0
     if criterion == VELOCITY:
-        scratch.v_before[:] = v
+        _copy_rows(v, scratch.v_before)
     for sweep in range(1, max_iter + 1):
         if parallel:
             _sweep_blocks_in_parallel(contacts, bonds, implicit_bonds, v, inv_m, sums,
@@ -252,6 +252,16 @@ def _sweep_group(g, contacts, bonds, implicit_bonds, v, inv_m, sums, marks_in, m
     sums[g, 0] = dc + dk
     sums[g, 1] = nc + nk
     sums[g, 2] = vc + vk
+
+
+@njit(cache=True)
+def _copy_rows(source, target):
+    """target[:] = source for two (n, 3) arrays, element by element: an array assigned to a
+    slice compiles Numba's shape check and its error message, seconds of a first run's
+    compilation (bench/compile.py)."""
+    for b in range(source.shape[0]):
+        for k in range(3):
+            target[b, k] = source[b, k]
 
 
 @njit(cache=True)
