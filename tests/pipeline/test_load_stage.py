@@ -130,7 +130,11 @@ def test_bursts_and_fragments_are_in_load_h5(loaded_run):
         assert table["n_fragments"][k] == found.n
         np.testing.assert_allclose(table["sizes"][table["offsets"][k]:table["offsets"][k + 1]],
                                    found.size)
-    assert table["n_fragments"][0] == 1 and table["n_fragments"][-1] > 1
+    # The paste may leave a grain without an interaction (the tiny packing has one): the
+    # pieces of the first snapshot, before any breakage, are those of the intact network.
+    assert stored.snapshots[0].step < first_record
+    whole = fragments(area, bonds.i, bonds.j, np.ones(bonds.i.size, dtype=bool)).n
+    assert table["n_fragments"][0] == whole and table["n_fragments"][-1] > whole
 
 
 class Interrupt(Exception):

@@ -10,21 +10,23 @@ def test_persistent_contacts_give_the_series_of_the_every_step_narrow_phase(load
                                                                            tmp_path):
     """The tiny sample loaded with ``contact.refresh_distance = 0`` (a narrow phase at every
     step) against the default (kept contacts, refreshed every 1e-4 d of motion, off by
-    second-order terms in between), both with full sweeps (``solver.local_level = 0``). With
-    local sweeps in both, each solve reaches the stop test by a path that depends on the sweep
-    before, and the elastic branches differed by 2e-4 of the peak (measured): the solver's
-    noise, not the kept contacts' error, which this test bounds.
+    second-order terms in between), both with full sweeps (``solver.local_level = 0``) and
+    solved to 1e-6. With local sweeps in both, each solve reaches the stop test by a path that
+    depends on the sweep before: the solver's noise, not the kept contacts' error, which this
+    test bounds. The solver's tolerance leaves noise of its own: the elastic branches differed
+    by 1.4e-4 of the peak stress at the default 1e-4, by 9.1e-5 at 1e-5 and by 4.7e-6 at 1e-6
+    (measured).
 
-    On the elastic branch, before the first breakage, the wall stresses agree within 1e-4 of
-    the peak stress (measured: 3e-5, the solver's tolerance being 1e-4 of the impulses). The
-    same interactions then break at the same records for most of the way to the peak; a burst
-    of breakage is a fast event that amplifies any difference (measured: 4% of the peak at one
+    On the elastic branch, before the first breakage, the wall stresses agree within 1e-5 of
+    the peak stress. The same interactions then break at the same records for most of the way
+    to the peak (measured: all the way at 1e-6); a burst of breakage is a fast event that
+    amplifies any difference (measured at 1e-4 on an earlier packing: 4% of the peak at one
     record of a burst on the bottom wall), so after the first burst only the peak is compared.
     """
     runs = {}
     for name, changes in (("kept", []), ("every_step", ["contact.refresh_distance=0"])):
         runs[name] = tmp_path / name
-        options = [item for change in ["solver.local_level=0", *changes]
+        options = [item for change in ["solver.local_level=0", "solver.tol=1e-6", *changes]
                    for item in ("--set", change)]
         result = invoke("load", loaded_run, "--out", runs[name], *options)
         assert result.exit_code == 0, result.output
@@ -38,7 +40,7 @@ def test_persistent_contacts_give_the_series_of_the_every_step_narrow_phase(load
     assert elastic > 100
     for name in ("stress_top", "stress_bottom"):
         difference = np.abs(kept[name][:elastic] - full[name][:elastic]).max() / scale
-        assert difference < 1e-4, (name, difference)
+        assert difference < 1e-5, (name, difference)
     same_breakage = np.flatnonzero(kept["n_broken"][:n] != full["n_broken"][:n])
     assert same_breakage.size == 0 or same_breakage[0] > 0.5 * peak
     assert abs(kept["stress_top"].max() / scale - 1.0) < 0.03

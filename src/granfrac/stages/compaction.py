@@ -52,10 +52,12 @@ from granfrac.state import WALL_BOTTOM, WALL_LEFT, WALL_RIGHT, WALL_TOP, Bodies,
 
 # Compaction only has to bring the grains together; its contacts are solved to this tolerance
 # at most, in this many sweeps at most (near the target the full solver.tol takes hundreds of
-# sweeps a step for forces nobody reads); mixing and the final relaxation follow anyway. At
-# the deposit's 1e-2 the paper's wall moves took 18 sweeps a step instead of 51, but the E_M
-# of four 1000-grain seeds spread by 6% instead of 1.3% (docs/fidelity.md): not kept.
-COMPACTION_TOL = 1e-3
+# sweeps a step for forces nobody reads); mixing and the final relaxation follow anyway. The
+# deposit's 1e-2: the paper's wall moves take 18 sweeps a step instead of 51 at 1e-3, and over
+# twelve 1000-grain seeds the packings (φ, z, touching pairs) and their E_M, peak stress and
+# strain are alike in mean and in spread to those of 1e-3; 1e-4 spreads no less
+# (docs/fidelity.md).
+COMPACTION_TOL = 1e-2
 COMPACTION_MAX_ITER = 200
 # The mixing's shocks are solved to solver.tol, but no tighter than this (its default), in
 # solver.max_iter sweeps: a loose solve (COMPACTION_TOL) lets fast grains pass into overlap,
