@@ -119,6 +119,11 @@ class Smoothing(_Section):
     min_area_fraction: float = Field(0.5, gt=0, le=1)
 
 
+# contact.refresh_distance at most this share of contact.alert: a pair that the last narrow
+# phase left out is then still at least alert / 2 apart (contact.persist).
+MAX_REFRESH_SHARE = 0.25
+
+
 class Contact(_Section):
     mu_pp: float = Field(0.3, ge=0)
     mu_pw: float = Field(0.5, ge=0)
@@ -128,11 +133,10 @@ class Contact(_Section):
 
     @model_validator(mode="after")
     def _refresh_within_alert(self) -> "Contact":
-        # A pair the last narrow phase left out is then still at least alert / 2 apart.
-        if self.refresh_distance > 0.25 * self.alert:
+        if self.refresh_distance > MAX_REFRESH_SHARE * self.alert:
             raise ValueError(f"refresh_distance = {self.refresh_distance:g} must be at most "
-                             f"alert / 4 = {0.25 * self.alert:g} (0 runs the narrow phase "
-                             "every step)")
+                             f"alert / 4 = {MAX_REFRESH_SHARE * self.alert:g} (0 runs the "
+                             "narrow phase every step)")
         return self
 
 

@@ -39,7 +39,7 @@ from typing import Callable, Iterator
 
 import numpy as np
 
-from granfrac.config import Config
+from granfrac.config import MAX_REFRESH_SHARE, Config
 from granfrac.errors import SimulationError
 from granfrac.nscd.engine import Engine, StepParameters, step_parameters
 from granfrac.progress import Progress
@@ -59,6 +59,12 @@ from granfrac.state import WALL_BOTTOM, WALL_LEFT, WALL_RIGHT, WALL_TOP, Bodies,
 # (docs/fidelity.md).
 COMPACTION_TOL = 1e-2
 COMPACTION_MAX_ITER = 200
+# The compaction's contacts are collided again once a row has moved by this much, or by the
+# largest distance that contact.alert allows (the config's contact.refresh_distance is the
+# loading's): the walls move by 5e-4 d a step, so 1e-4 ran the narrow phase at every step.
+# The kept points move with their bodies in between (contact.persist); over twelve seeds the
+# packings are those of 1e-4 in mean and in spread (docs/fidelity.md).
+COMPACTION_REFRESH_DISTANCE = 2e-3
 # The mixing's shocks are solved to solver.tol, but no tighter than this (its default), in
 # solver.max_iter sweeps: a loose solve (COMPACTION_TOL) lets fast grains pass into overlap,
 # while a tighter one (the paper's 2e-5, set for the loading speed: docs/accuracy.md) took 2.5
@@ -167,6 +173,8 @@ def compact(bodies: Bodies, walls: Walls, config: Config, final_width: float,
                              overlap_relaxation=PACK_OVERLAP_RELAXATION, criterion=PACK_CRITERION,
                              tol=max(config.solver.tol, COMPACTION_TOL),
                              max_iter=min(config.solver.max_iter, COMPACTION_MAX_ITER),
+                             refresh_distance=min(COMPACTION_REFRESH_DISTANCE,
+                                                  MAX_REFRESH_SHARE * config.contact.alert),
                              local_refresh=PACK_LOCAL_REFRESH, local_level=PACK_LOCAL_LEVEL)
     engine = Engine(bodies, walls, params)
     if c.rotation == "locked":

@@ -37,9 +37,9 @@ PACK_OVERLAP_RELAXATION = 0.1
 # The pack's tolerances (DEPOSIT_TOL, compaction's) are of the impulse stop test, whatever the
 # config's solver.criterion (a load key): the same config packs the same grains either way.
 PACK_CRITERION = "impulse"
-# The pack's phases refresh all contacts at once (Engine.local_refresh off): they are fast (the
-# narrow phase runs at nearly every step anyway; refreshing pairs one by one saved 2% of the
-# demo's pack, not worth a new packing of every config: a trajectory's bits decide it).
+# The pack's phases refresh all contacts at once (Engine.local_refresh off): all their grains
+# move (refreshing pairs one by one saved 2% of the demo's pack when its narrow phase ran at
+# every step, not worth a new packing of every config: a trajectory's bits decide it).
 PACK_LOCAL_REFRESH = False
 # The pack's local sweeps (nscd.solver) are those of the default solver.local_level, whatever
 # the config's (a load key): the same config packs the same grains either way. The mixing's
