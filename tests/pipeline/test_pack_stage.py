@@ -229,6 +229,25 @@ def test_the_load_stages_solver_keys_do_not_change_the_packing(packed_run, tmp_p
             assert np.array_equal(a["bodies"][name][()], b["bodies"][name][()]), name
 
 
+def test_the_compaction_solves_and_collides_within_its_own_bounds():
+    """The wall moves solve to COMPACTION_TOL at most (a looser solver.tol stays) in
+    COMPACTION_MAX_ITER sweeps at most, and collide once a row has moved by
+    COMPACTION_REFRESH_DISTANCE, whatever the load's contact.refresh_distance, but never by more
+    than the alert / 4 that keeps a pair left out at least alert / 2 apart (contact.persist)."""
+    def wall_moves(**groups):
+        return compaction.compaction_parameters(Config.model_validate(groups))
+
+    default = wall_moves()
+    assert (default.tol, default.max_iter) == (compaction.COMPACTION_TOL,
+                                               compaction.COMPACTION_MAX_ITER)
+    assert default.refresh_distance == compaction.COMPACTION_REFRESH_DISTANCE == 2e-3
+    assert wall_moves(contact={"refresh_distance": 0.0}).refresh_distance == 2e-3
+    assert wall_moves(solver={"tol": 0.05, "max_iter": 30}).tol == 0.05
+    assert wall_moves(solver={"max_iter": 30}).max_iter == 30
+    small_alert = wall_moves(contact={"alert": 4e-3, "refresh_distance": 1e-4})
+    assert small_alert.refresh_distance == pytest.approx(1e-3)
+
+
 def test_unreachable_target_stops_as_jammed_with_the_fraction_reached(tmp_path):
     """Beyond the jamming point the walls press grains they cannot move: the message says
     jammed, names the φ reached and the keys to change; exit code 1, no file."""

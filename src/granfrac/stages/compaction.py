@@ -157,6 +157,21 @@ def final_box(grain_area: float, config: Config) -> tuple[float, float]:
     return width, config.box.aspect_ratio * width + 2.0 * config.smoothing.depth
 
 
+def compaction_parameters(config: Config) -> StepParameters:
+    """The engine parameters of the compaction's wall moves: the config's, with the friction
+    of compaction.mu, the pack's overlap relaxation, stop test and local sweeps, and at most
+    COMPACTION_TOL, COMPACTION_MAX_ITER and COMPACTION_REFRESH_DISTANCE (the last within the
+    contact.alert / 4 that the config allows its own refresh_distance)."""
+    c = config.compaction
+    return step_parameters(config, mu_pp=c.mu, mu_pw=c.mu,
+                           overlap_relaxation=PACK_OVERLAP_RELAXATION, criterion=PACK_CRITERION,
+                           tol=max(config.solver.tol, COMPACTION_TOL),
+                           max_iter=min(config.solver.max_iter, COMPACTION_MAX_ITER),
+                           refresh_distance=min(COMPACTION_REFRESH_DISTANCE,
+                                                MAX_REFRESH_SHARE * config.contact.alert),
+                           local_refresh=PACK_LOCAL_REFRESH, local_level=PACK_LOCAL_LEVEL)
+
+
 def compact(bodies: Bodies, walls: Walls, config: Config, final_width: float,
             final_height: float, rng: np.random.Generator,
             progress: Progress) -> tuple[Bodies, Walls, dict]:
@@ -170,14 +185,7 @@ def compact(bodies: Bodies, walls: Walls, config: Config, final_width: float,
     target = grain_area / (final_width * final_height)
     width, height = box_size(walls)
     vx, vy, duration = wall_speeds(width, height, final_width, final_height, c.wall_velocity)
-    params = step_parameters(config, mu_pp=c.mu, mu_pw=c.mu,
-                             overlap_relaxation=PACK_OVERLAP_RELAXATION, criterion=PACK_CRITERION,
-                             tol=max(config.solver.tol, COMPACTION_TOL),
-                             max_iter=min(config.solver.max_iter, COMPACTION_MAX_ITER),
-                             refresh_distance=min(COMPACTION_REFRESH_DISTANCE,
-                                                  MAX_REFRESH_SHARE * config.contact.alert),
-                             local_refresh=PACK_LOCAL_REFRESH, local_level=PACK_LOCAL_LEVEL)
-    engine = Engine(bodies, walls, params)
+    engine = Engine(bodies, walls, compaction_parameters(config))
     if c.rotation == "locked":
         engine.lock_rotations()
     state = dict(phi=grain_area / (width * height))
