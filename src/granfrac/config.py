@@ -135,7 +135,8 @@ class Contact(_Section):
     def _refresh_within_alert(self) -> "Contact":
         if self.refresh_distance > MAX_REFRESH_SHARE * self.alert:
             raise ValueError(f"refresh_distance = {self.refresh_distance:g} must be at most "
-                             f"alert / 4 = {MAX_REFRESH_SHARE * self.alert:g} (0 runs the "
+                             f"alert / {1 / MAX_REFRESH_SHARE:g} = "
+                             f"{MAX_REFRESH_SHARE * self.alert:g} (0 runs the "
                              "narrow phase every step)")
         return self
 

@@ -62,9 +62,8 @@ COMPACTION_MAX_ITER = 200
 # The compaction's contacts are collided again once a row has moved by this much, or by the
 # largest distance that contact.alert allows (the config's contact.refresh_distance is the
 # deposit's and the load's): the paper's walls move by 5e-4 d a step, so 1e-4 ran it at every
-# step.
-# The kept points move with their bodies in between (contact.persist); over twelve seeds the
-# packings are those of 1e-4 in mean and in spread (docs/fidelity.md).
+# step. The kept points move with their bodies in between (contact.persist); over twelve seeds
+# the packings are those of 1e-4 in mean and in spread (docs/fidelity.md).
 COMPACTION_REFRESH_DISTANCE = 2e-3
 # The mixing's shocks are solved to solver.tol, but no tighter than this (its default), in
 # solver.max_iter sweeps: a loose solve (COMPACTION_TOL) lets fast grains pass into overlap,
