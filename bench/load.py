@@ -35,7 +35,8 @@ DEMO = Path(__file__).resolve().parent / "out" / "demo"
 KERNELS = ("detect_contacts", "assemble_contacts", "solve_interactions", "end_contacts",
            "world_vertices", "update_rotations", "update_positions", "add_slices",
            "mark_moved", "refresh_contacts", "pack_refreshed", "index_pairs",
-           "remember_contacts", "group_interactions")
+           "remember_contacts", "group_interactions", "mark_distant", "fastest_point",
+           "distant_contacts_hold")
 BOND_KERNELS = ("assemble_bonds", "explicit_bond_impulses", "end_bonds", "clear_broken")
 
 
@@ -72,6 +73,7 @@ def main() -> None:
         start, cpu_start = time.perf_counter(), time.process_time()
         passes = engine.n_full_passes
         partial = engine.n_partial_passes
+        solved_again = engine.n_solved_again
         for _ in range(args.steps):
             stats = engine.step()
             sweeps += stats.iterations
@@ -81,9 +83,12 @@ def main() -> None:
     timers |= bond_timers
     timers["broad-phase rebuild"] = rebuild
     ms = 1e3 / args.steps
-    print(f"{engine.n_bodies} grains, {stats.n_contacts} contacts, {engine.bonds.n} bond "
-          f"interactions, {engine.broad.n_pairs} candidate pairs")
-    visited = updates / args.steps / (stats.n_contacts + engine.bond_arrays.start[N_GROUPS])
+    print(f"{engine.n_bodies} grains, {stats.n_contacts} contacts ({engine._n_distant} distant "
+          f"ones left out of the rows), {engine.bonds.n} bond interactions, "
+          f"{engine.broad.n_pairs} candidate pairs; "
+          f"{engine.n_solved_again - solved_again} steps solved again with every contact")
+    visited = updates / args.steps / (engine.contacts.start[N_GROUPS]
+                                      + engine.bond_arrays.start[N_GROUPS])
     print(f"{ms * total:.2f} ms/step, {sweeps / args.steps:.1f} sweeps/step ({visited:.1f} "
           f"sweeps' worth of interaction updates), "
           f"{1e9 * timers['solve_interactions'].total / max(updates, 1):.1f} ns/interaction "

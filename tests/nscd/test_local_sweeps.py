@@ -30,7 +30,9 @@ def burst(local_level: float, tol: float = 1e-6):
 
 
 def interactions(engine) -> int:
-    return engine.n_contacts + engine.bond_arrays.start[N_GROUPS]
+    """The rows a full sweep visits: the intact cohesive interactions and the contacts but the
+    distant ones (contact.distant)."""
+    return engine.contacts.start[N_GROUPS] + engine.bond_arrays.start[N_GROUPS]
 
 
 def test_without_local_sweeps_every_sweep_visits_every_interaction():

@@ -16,10 +16,14 @@ def test_rows_hold_the_interactions_in_sweep_order():
     for _ in range(5):
         engine.step()
     c, nc = engine.contacts, engine.n_contacts
-    order = c.order[:nc]
-    assert sorted(order) == list(range(nc))
-    np.testing.assert_array_equal(c.row_ij[:nc], np.column_stack([c.i[order], c.j[order]]))
-    np.testing.assert_array_equal(c.r[order], c.row_r[:nc])
+    rows = c.start[N_GROUPS]
+    order = c.order[:rows]
+    # Every contact but the distant ones (contact.distant), each once.
+    distant = engine._distant[:nc]
+    assert 0 < np.count_nonzero(distant) < nc
+    assert sorted(order) == list(np.flatnonzero(~distant))
+    np.testing.assert_array_equal(c.row_ij[:rows], np.column_stack([c.i[order], c.j[order]]))
+    np.testing.assert_array_equal(c.r[order], c.row_r[:rows])
     assert np.abs(c.r[:nc, 0]).max() > 0.0
     b = engine.bond_arrays
     n = engine.bonds.n

@@ -20,6 +20,8 @@ from granfrac.config import Config
 from granfrac.contact.broad import BroadPhase
 from granfrac.contact.detect import (detect_contacts, index_pairs, pack_refreshed,
                                      refresh_contacts, remap_slots, remember_contacts)
+from granfrac.contact.distant import (DISTANT_GAP, distant_contacts_hold, fastest_point,
+                                      mark_distant)
 from granfrac.contact.persist import mark_moved
 from granfrac.nscd import bonds as bond_kernels
 from granfrac.nscd.blocks import N_GROUPS, group_interactions, split_bodies
@@ -69,6 +71,9 @@ class StepParameters:
     # Narrow phase again for the pairs of the rows that have moved only (contact.persist); off,
     # for every pair once any row has moved by refresh_distance.
     local_refresh: bool = True
+    # Leave the distant contacts (open by more than DISTANT_GAP refresh distances, no impulse)
+    # out of the rows, checked after each solve (contact.distant); needs refresh_distance > 0.
+    leave_out_distant: bool = True
 
 
 def step_parameters(config, **changes) -> StepParameters:
@@ -134,6 +139,9 @@ class Engine:
         # collides, and when it is due (contact.persist).
         self.q_narrow = np.zeros_like(self.q)
         self.refresh = np.ones(n_rows, dtype=np.bool_)
+        # Set while a step is solved again with every contact (``_solve_with_every_contact``).
+        self._every_contact = False
+        self.n_solved_again = 0
         self.full_pass_due = True
         self.partial_pass_due = False
         self.n_full_passes = 0
@@ -171,7 +179,11 @@ class Engine:
         self._slice_first = np.zeros(N_SLICES + 1, dtype=np.int64)
         self.n_contacts = 0
         self._pair_count = np.zeros(pair_capacity, dtype=np.int64)
-        self._no_contact_skipped = np.zeros(cap, dtype=np.bool_)
+        # The distant contacts (contact.distant): which, how many, the smallest gap of them.
+        self._distant = np.zeros(cap, dtype=np.bool_)
+        self._wide_open = np.zeros(cap, dtype=np.bool_)
+        self._n_distant = 0
+        self._nearest_distant = np.inf
 
     def _init_bond_buffers(self) -> None:
         if self.bonds is None:
@@ -199,11 +211,28 @@ class Engine:
 
     def _index_contacts(self) -> None:
         """After the contact list changed: its sweep order and each pair's contacts."""
-        c = self.contacts
-        group_interactions(self.n_contacts, c.i, c.j, self.block, self._no_contact_skipped,
-                           c.order, c.start)
-        index_pairs(self.n_contacts, c.slot, self.broad.n_pairs, self._pair_first,
+        self._order_contacts()
+        index_pairs(self.n_contacts, self.contacts.slot, self.broad.n_pairs, self._pair_first,
                     self._pair_points)
+
+    def _order_contacts(self, new_list: bool = True) -> None:
+        """After a narrow phase: which contacts are distant, and the sweep order of the others
+        (their rows, ``contacts.start[N_GROUPS]`` of them): for a new list, or for points
+        refreshed in place if one of them went distant or came near."""
+        c = self.contacts
+        self._n_distant, self._nearest_distant, changed = mark_distant(
+            self.n_contacts, c.slot, c.gap, c.r, self._distant_gap(), self._wide_open,
+            self._distant)
+        if new_list or changed:
+            group_interactions(self.n_contacts, c.i, c.j, self.block, self._distant, c.order,
+                               c.start)
+
+    def _distant_gap(self) -> float:
+        """The gap beyond which a contact with no impulse is distant; +inf: none is."""
+        p = self.params
+        if self._every_contact or not p.leave_out_distant or p.refresh_distance <= 0.0:
+            return np.inf
+        return DISTANT_GAP * p.refresh_distance
 
     # -- scene changes ------------------------------------------------------------------------
 
@@ -293,7 +322,9 @@ class Engine:
                 self._rebuild_pairs()  # after the slots took the kept points: it remaps them
             self._narrow_phase()
             self._index_contacts()
-        elif not self._refresh_in_place():
+        elif self._refresh_in_place():
+            self._order_contacts(new_list=False)
+        else:
             self._remember_contacts()
             self._pack_refreshed()
             self._index_contacts()
@@ -352,32 +383,18 @@ class Engine:
         self.v[nb:, 2] = 0.0
         # Detect: contact points of the candidate pairs, or the kept ones moved.
         nc = self._step_contacts()
-        # Assemble: the rows of the sweep (frames, Delassus blocks, Signorini bounds, bond laws).
         np.copyto(self.v_start, self.v)
         c, b = self.contacts, self.bond_arrays
-        assemble_contacts(nc, c.order, c.i, c.j, c.normal, c.point, c.gap, c.mu, c.r, self.q,
-                          self.v_start, self.inv_m, h, theta, p.restitution,
-                          p.overlap_relaxation, c.row_ij, c.row_frame, c.row_law, c.row_r,
-                          c.row_lever)
         if np.count_nonzero(b.broken) != self._n_grouped_broken:
             self._group_bonds()  # broken in the last step, or from outside (a checkpoint)
         n_intact = b.start[N_GROUPS]
-        if n_intact and not self._bond_rows_ready:
-            bond_kernels.assemble_bonds(n_intact, b.order, b.delta, b.r, self.q, self.rot,
-                                        self.inv_m, h, theta, b.row_ij, b.row_const,
-                                        b.row_frame, b.row_law, b.row_r)
-        if n_intact and not p.implicit_bonds:
-            bond_kernels.explicit_bond_impulses(n_intact, b.order, b.delta, self.v_start, h,
-                                                b.row_ij, b.row_const, b.row_frame, b.row_r)
-        # Solve: free velocities, then the Gauss–Seidel sweeps from the warm start.
-        free_velocities(self.v, nb, p.gravity[0], p.gravity[1], h)
-        # The velocity criterion's floor ‖h g‖_M² (nscd.solver).
-        gravity_floor2 = self.total_mass * (p.gravity[0] ** 2 + p.gravity[1] ** 2) * h * h
-        iterations, residual, updates = solve_interactions(self.v, self.inv_m, c, nc, b, p.tol,
-                                                           p.max_iter, p.implicit_bonds,
-                                                           CRITERIA[p.criterion],
-                                                           gravity_floor2, p.local_level,
-                                                           self.sweep_scratch)
+        iterations, residual, updates = self._assemble_and_solve(nc, n_intact)
+        if self._n_distant and not self._distant_contacts_hold():
+            nc, (iterations_again, residual, updates_again) = self._solve_with_every_contact(
+                n_intact)
+            iterations += iterations_again
+            updates += updates_again
+        n_rows = c.start[N_GROUPS]
         # Integrate: θ-method positions (walls move with their prescribed velocity).
         update_positions(self.q, self.v_start, self.v, h, theta, self.v_mean)
         update_rotations(self.q, self.rot, self.rot_angle)
@@ -399,7 +416,7 @@ class Engine:
         # Contacts: impulses back in pair order, their work, and (unless a full pass is due
         # next) their points moved with their bodies.
         advance = not self.full_pass_due
-        end_contacts(nc, c.order, c.row_ij, c.row_frame, c.row_lever, c.row_r, c.r, c.normal,
+        end_contacts(n_rows, c.order, c.row_ij, c.row_frame, c.row_lever, c.row_r, c.r, c.normal,
                      c.point, c.gap, self.v_start, self.v, self.v_mean, theta, h, nb, advance,
                      self._contact_work_slices)
         if p.track_energy:
@@ -418,6 +435,61 @@ class Engine:
                          residual=float(residual),
                          converged=bool(residual <= p.tol), n_contacts=nc,
                          n_broken_now=int(n_broken_now), min_gap=min_gap)
+
+    def _assemble_and_solve(self, nc: int, n_intact: int) -> tuple[int, float, int]:
+        """Assemble the rows of the sweep (frames, Delassus blocks, Signorini bounds, bond laws)
+        for the nc contacts (the distant ones left out) and n_intact cohesive interactions, add
+        gravity to the velocities (v⁻ on entry) and solve; return what solve_interactions
+        does."""
+        p = self.params
+        h, theta = p.dt, p.theta
+        c, b = self.contacts, self.bond_arrays
+        assemble_contacts(c.start[N_GROUPS], c.order, c.i, c.j, c.normal, c.point, c.gap, c.mu,
+                          c.r, self.q, self.v_start, self.inv_m, h, theta, p.restitution,
+                          p.overlap_relaxation, c.row_ij, c.row_frame, c.row_law, c.row_r,
+                          c.row_lever)
+        if n_intact and not self._bond_rows_ready:
+            bond_kernels.assemble_bonds(n_intact, b.order, b.delta, b.r, self.q, self.rot,
+                                        self.inv_m, h, theta, b.row_ij, b.row_const,
+                                        b.row_frame, b.row_law, b.row_r)
+        if n_intact and not p.implicit_bonds:
+            bond_kernels.explicit_bond_impulses(n_intact, b.order, b.delta, self.v_start, h,
+                                                b.row_ij, b.row_const, b.row_frame, b.row_r)
+        free_velocities(self.v, self.n_bodies, p.gravity[0], p.gravity[1], h)
+        # The velocity criterion's floor ‖h g‖_M² (nscd.solver).
+        gravity_floor2 = self.total_mass * (p.gravity[0] ** 2 + p.gravity[1] ** 2) * h * h
+        # The marking level's rms and the thread choice count the distant contacts too (their
+        # impulses are zero): the same as if they were swept.
+        return solve_interactions(self.v, self.inv_m, c, nc, b, p.tol, p.max_iter,
+                                  p.implicit_bonds, CRITERIA[p.criterion], gravity_floor2,
+                                  p.local_level, self.sweep_scratch)
+
+    def _distant_contacts_hold(self) -> bool:
+        """Whether every distant contact stays open over the solved step (contact.distant)."""
+        p = self.params
+        fastest = fastest_point(self.v_start, self.v, self.radius_bound, self.n_bodies, p.theta)
+        shrink = 2.0 * p.refresh_distance
+        if self._nearest_distant - shrink - 2.0 * p.dt * fastest > 0.0:
+            return True
+        c = self.contacts
+        return distant_contacts_hold(self.n_contacts, self._distant, c.i, c.j, c.gap,
+                                     self.v_start, self.v, self.radius_bound, self.n_bodies,
+                                     p.theta, shrink, p.dt)
+
+    def _solve_with_every_contact(self, n_intact: int) -> tuple[int, tuple[int, float, int]]:
+        """A distant contact may close within the step: its contacts again from a full narrow
+        phase with none left out, and the solve again from v⁻ and the warm start; return the
+        number of contacts and what solve_interactions does."""
+        self.n_solved_again += 1
+        self.request_full_pass()
+        self._every_contact = True
+        try:
+            nc = self._step_contacts()
+        finally:
+            self._every_contact = False
+        np.copyto(self.v, self.v_start)
+        self._bond_rows_ready = False  # their warm start again, from the bonds' impulses
+        return nc, self._assemble_and_solve(nc, n_intact)
 
     def restore_pairs(self, pair_i, pair_j, pair_key, slot_feature, slot_r, q_ref) -> None:
         """Put back a stored broad-phase list and warm-start slots (resuming a checkpoint, which

@@ -44,8 +44,8 @@ from granfrac.errors import SimulationError
 from granfrac.nscd.engine import Engine, StepParameters, step_parameters
 from granfrac.progress import Progress
 from granfrac.stages import interrupt
-from granfrac.stages.deposit import (PACK_CRITERION, PACK_LOCAL_LEVEL, PACK_LOCAL_REFRESH,
-                                     PACK_OVERLAP_RELAXATION)
+from granfrac.stages.deposit import (PACK_CRITERION, PACK_LEAVE_OUT_DISTANT, PACK_LOCAL_LEVEL,
+                                     PACK_LOCAL_REFRESH, PACK_OVERLAP_RELAXATION)
 from granfrac.stages.guards import check_step
 from granfrac.stages.sample import box_size
 from granfrac.state import WALL_BOTTOM, WALL_LEFT, WALL_RIGHT, WALL_TOP, Bodies, Walls
@@ -168,7 +168,8 @@ def compaction_parameters(config: Config) -> StepParameters:
                            max_iter=min(config.solver.max_iter, COMPACTION_MAX_ITER),
                            refresh_distance=min(COMPACTION_REFRESH_DISTANCE,
                                                 MAX_REFRESH_SHARE * config.contact.alert),
-                           local_refresh=PACK_LOCAL_REFRESH, local_level=PACK_LOCAL_LEVEL)
+                           local_refresh=PACK_LOCAL_REFRESH, local_level=PACK_LOCAL_LEVEL,
+                           leave_out_distant=PACK_LEAVE_OUT_DISTANT)
 
 
 def compact(bodies: Bodies, walls: Walls, config: Config, final_width: float,

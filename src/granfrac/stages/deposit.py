@@ -41,6 +41,10 @@ PACK_CRITERION = "impulse"
 # move (refreshing pairs one by one saved 2% of the demo's pack when its narrow phase ran at
 # every step, not worth a new packing of every config: a trajectory's bits decide it).
 PACK_LOCAL_REFRESH = False
+# The pack sweeps its distant contacts too (Engine.leave_out_distant off): its grains fall and
+# are shaken faster than the check of contact.distant allows (the tiny config's pack solved
+# 5632 steps twice with it), and their packings would all change.
+PACK_LEAVE_OUT_DISTANT = False
 # The pack's local sweeps (nscd.solver) are those of the default solver.local_level, whatever
 # the config's (a load key): the same config packs the same grains either way. The mixing's
 # elastic shocks are local events, whose sweeps cost half as much with them (docs/performance.md).
@@ -114,7 +118,8 @@ def deposit_discs(radius: np.ndarray, grain_area: float, config: Config,
     params = step_parameters(config, gravity=(0.0, -g), overlap_relaxation=PACK_OVERLAP_RELAXATION,
                              criterion=PACK_CRITERION, tol=max(config.solver.tol, DEPOSIT_TOL),
                              max_iter=min(config.solver.max_iter, DEPOSIT_MAX_ITER),
-                             local_refresh=PACK_LOCAL_REFRESH, local_level=PACK_LOCAL_LEVEL)
+                             local_refresh=PACK_LOCAL_REFRESH, local_level=PACK_LOCAL_LEVEL,
+                             leave_out_distant=PACK_LEAVE_OUT_DISTANT)
     engine = Engine(discs, walls, params)
     target = config.compaction.target_solid_fraction
     rest = REST_ENERGY * g * radius.size * float(np.mean(discs.mass))
