@@ -163,3 +163,25 @@ def test_a_step_gives_the_same_bits_with_the_distant_contacts_swept_or_not(monke
     assert sum(s.updates for s in stats_left) < 0.9 * sum(s.updates for s in stats_swept)
     np.testing.assert_array_equal(left_out.q, swept.q)
     np.testing.assert_array_equal(left_out.v, swept.v)
+
+
+def test_a_restored_checkpoint_keeps_the_distant_contacts_of_its_narrow_phase():
+    """Which contacts are distant is set at a narrow phase, not from the gaps of now: a kept
+    contact whose gap has since grown beyond the distant gap stays in the rows, and a
+    checkpoint (``kept_contacts``) restores it so, then steps on to the same bits."""
+    engine = compressed_lattice()
+    thrown = np.arange(0, engine.n_bodies, 97)
+    for _ in _walk(engine, 20, thrown):
+        pass
+    c, nc = engine.contacts, engine.n_contacts
+    pair = c.slot[:nc] // 2
+    alone = np.bincount(pair, minlength=pair.max() + 1)[pair] == 1
+    open_rows = ~engine._distant[:nc] & ~c.r[:nc].any(axis=1) & alone
+    k = int(np.flatnonzero(open_rows)[0])
+    c.gap[k] = 2.0 * engine._distant_gap()  # as if its bodies had moved apart since
+    twin = copy.deepcopy(engine)
+    twin.restore_kept_contacts(copy.deepcopy(engine.kept_contacts()))
+    np.testing.assert_array_equal(twin._distant[:nc], engine._distant[:nc])
+    assert not twin._distant[k]
+    assert twin.step() == engine.step()
+    np.testing.assert_array_equal(twin.q, engine.q)

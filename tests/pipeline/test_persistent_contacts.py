@@ -1,7 +1,9 @@
-"""Persistent contacts (contact.persist) against the narrow phase run at every step."""
+"""Persistent contacts (contact.persist) against the narrow phase run at every step, and the
+distant contacts left out of the rows (contact.distant) against every contact swept."""
 
 import numpy as np
 
+import granfrac.nscd.engine as engine_module
 from conftest import invoke
 from granfrac.io.load import read_load
 
@@ -44,3 +46,26 @@ def test_persistent_contacts_give_the_series_of_the_every_step_narrow_phase(load
     same_breakage = np.flatnonzero(kept["n_broken"][:n] != full["n_broken"][:n])
     assert same_breakage.size == 0 or same_breakage[0] > 0.5 * peak
     assert abs(kept["stress_top"].max() / scale - 1.0) < 0.03
+
+
+def test_distant_contacts_left_out_give_the_series_of_every_contact_swept(loaded_run, tmp_path,
+                                                                          monkeypatch):
+    """The tiny sample's load (distant contacts left out of the rows, contact.distant) against
+    the same load with every contact swept (``DISTANT_GAP`` infinite). The mechanics are the
+    same bits up to the peak and beyond: a distant point never takes an impulse, and a step
+    is solved again with every contact only where grains fly off (measured: 3 steps, all
+    after record 680 of 690). The energies are summed by slices of the rows, which differ, so
+    they agree to rounding (measured: 4e-12 of the closure)."""
+    monkeypatch.setattr(engine_module, "DISTANT_GAP", np.inf)
+    result = invoke("load", loaded_run, "--out", tmp_path / "swept")
+    assert result.exit_code == 0, result.output
+    left_out = read_load(loaded_run / "load.h5").series
+    swept = read_load(tmp_path / "swept" / "load.h5").series
+    peak = int(np.argmax(swept["stress_top"]))
+    after = peak + (len(swept["strain"]) - peak) // 2
+    for name in ("strain", "stress_top", "stress_bottom", "n_broken", "n_contacts",
+                 "iterations"):
+        np.testing.assert_array_equal(left_out[name][:after], swept[name][:after], err_msg=name)
+    for name in ("work_walls", "elastic_energy", "dissipated_friction", "energy_closure"):
+        np.testing.assert_allclose(left_out[name][:after], swept[name][:after], rtol=1e-9,
+                                   atol=1e-11, err_msg=name)

@@ -227,6 +227,15 @@ class Engine:
             group_interactions(self.n_contacts, c.i, c.j, self.block, self._distant, c.order,
                                c.start)
 
+    def _set_distant(self, distant: np.ndarray) -> None:
+        """Which contacts are distant, as given (a checkpoint's), and the order of the others."""
+        nc = self.n_contacts
+        c = self.contacts
+        self._distant[:nc] = distant
+        self._n_distant = int(np.count_nonzero(distant))
+        self._nearest_distant = float(c.gap[:nc][distant].min()) if self._n_distant else np.inf
+        group_interactions(nc, c.i, c.j, self.block, self._distant, c.order, c.start)
+
     def _distant_gap(self) -> float:
         """The gap beyond which a contact with no impulse is distant; +inf: none is."""
         p = self.params
@@ -513,12 +522,13 @@ class Engine:
     KEPT_CONTACT_FIELDS = ("i", "j", "normal", "point", "gap", "mu", "feature", "slot", "r")
 
     def kept_contacts(self) -> dict[str, np.ndarray]:
-        """The state of the contacts between steps: their fields (``contact_<name>``), the
-        coordinates of the last full pass and whether the next step runs one."""
+        """The state of the contacts between steps: their fields (``contact_<name>``), which
+        are distant (set at the last narrow phase, not from the gaps of now: contact.distant),
+        the coordinates of the last full pass and whether the next step runs one."""
         nc = self.n_contacts
         state = {f"contact_{name}": getattr(self.contacts, name)[:nc]
                  for name in self.KEPT_CONTACT_FIELDS}
-        return dict(state, q_narrow=self.q_narrow,
+        return dict(state, contact_distant=self._distant[:nc], q_narrow=self.q_narrow,
                     full_pass_due=np.array(self.full_pass_due, dtype=np.bool_))
 
     def restore_kept_contacts(self, state: dict[str, np.ndarray]) -> None:
@@ -531,6 +541,8 @@ class Engine:
             getattr(self.contacts, name)[:nc] = state[f"contact_{name}"]
         self.n_contacts = nc
         self._index_contacts()
+        if "contact_distant" in state:  # else a checkpoint of before distant contacts
+            self._set_distant(state["contact_distant"])
         self.q_narrow[:] = state["q_narrow"]
         self.full_pass_due = bool(state["full_pass_due"])
         self.partial_pass_due = False
