@@ -48,8 +48,10 @@ def mark_distant(n_contacts, slot, gap, r, distant_gap, wide, distant):
     two points a pair): those of the pairs whose every point is open by more than
     distant_gap with a zero impulse (the points of a pair share its normal, contact.detect,
     so they are kept or left out together); wide (n_contacts,) bool is scratch. Return (how
-    many, the smallest gap among them or +inf, whether any flag changed). Branch-free passes:
-    a branch per contact made it five times slower (measured)."""
+    many, the smallest gap among them or +inf, whether any flag changed). The first pass is
+    branch-free: a branch per contact there made the kernel five times slower (measured); a
+    branch-free last pass was no faster (43.9 against 41.1 µs for the 15 944 contacts of the
+    paper's sample near its peak)."""
     for c in range(n_contacts):
         wide[c] = (gap[c] > distant_gap) & (r[c, 0] == 0.0) & (r[c, 1] == 0.0)
     for c in range(n_contacts - 1):
