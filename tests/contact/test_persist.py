@@ -5,7 +5,7 @@ import math
 import numpy as np
 from numba import njit
 
-from granfrac.contact.persist import TINY_TURN, turn_cos_sin
+from granfrac.contact.persist import TINY_TURN, remember_positions, turn_cos_sin
 
 
 @njit
@@ -29,3 +29,14 @@ def test_small_turns_have_the_librarys_cosine_and_sine_to_the_bit():
     np.testing.assert_array_equal(got, expected)
     assert np.array_equal(np.signbit(got[:, 1]), np.signbit(expected[:, 1]))  # -0.0 kept
     assert math.cos(2.0 * TINY_TURN) < 1.0  # twice the bound would be wrong
+
+
+def test_a_pass_remembers_the_coordinates_of_the_rows_it_collided_and_says_if_it_was_full():
+    rng = np.random.default_rng(3)
+    q, q_narrow = rng.random((7, 3)), rng.random((7, 3))
+    marked = rng.random(7) < 0.5
+    expected = np.where(marked[:, None], q, q_narrow)
+    assert not remember_positions(q, q_narrow, marked)
+    np.testing.assert_array_equal(q_narrow, expected)
+    assert remember_positions(q, q_narrow, np.ones(7, dtype=np.bool_))
+    np.testing.assert_array_equal(q_narrow, q)

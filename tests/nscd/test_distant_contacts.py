@@ -33,6 +33,27 @@ def test_a_contact_is_distant_beyond_the_gap_with_no_impulse_and_so_are_its_pair
     assert not distant.any()
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_the_distant_flags_of_a_long_list_are_those_of_its_pairs_taken_one_by_one(seed):
+    """A list of pairs of 0, 1 or 2 points, some with an impulse, against a loop over the
+    pairs: a pair is distant whole or not at all."""
+    rng = np.random.default_rng(seed)
+    points = rng.integers(0, 3, 700)
+    slot = np.concatenate([2 * p + np.arange(n) for p, n in enumerate(points)])
+    n = slot.size
+    gap = rng.uniform(0.0, 2e-3, n)
+    r = np.where(rng.random((n, 1)) < 0.1, rng.uniform(0.0, 1e-6, (n, 2)), 0.0)
+    expected = np.zeros(n, dtype=np.bool_)
+    for pair in np.unique(slot >> 1):
+        mine = (slot >> 1) == pair
+        expected[mine] = np.all((gap[mine] > 1e-3) & (r[mine] == 0.0).all(axis=1))
+    distant = rng.random(n) < 0.5
+    count, nearest, changed = mark_distant(n, slot, gap, r, 1e-3, np.zeros(n, dtype=np.bool_),
+                                           distant)
+    assert distant.tolist() == expected.tolist()
+    assert (count, nearest, changed) == (expected.sum(), gap[expected].min(), True)
+
+
 def test_the_speed_bound_is_at_least_that_of_every_point_of_a_body():
     """θ (|v_x| + |v_y| + |ω| r_bound) of v⁺ plus (1 − θ) that of v⁻; a wall's row does not
     turn. Against the vertices of a polygon moving rigidly at random velocities: none is

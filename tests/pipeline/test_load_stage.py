@@ -3,6 +3,7 @@ irreversible breakage, an exact resume, and the refusals of bad inputs."""
 
 import shutil
 
+import h5py
 import numpy as np
 import pytest
 
@@ -275,3 +276,35 @@ def test_the_stress_drop_stop_needs_broken_bonds_and_a_positive_peak():
     assert not dropped(0, 0.4e-3, 1.0e-3, 0.5)
     assert not dropped(3, -3.0e-4, 0.0, 0.5)
     assert not dropped(3, -3.0e-4, -1.0e-5, 0.5)
+
+
+def test_a_checkpoint_of_a_version_without_a_series_resumes_with_nan_before_it(loaded_run,
+                                                                             tmp_path):
+    """A load.h5 written before the ``solved_again`` series and its checkpoint counter existed
+    resumes to the same mechanics: the series gets NaN at the records before the resume, and
+    counts from zero at the checkpoint on."""
+    run = tmp_path / "run"
+    run.mkdir()
+    for name in ("pack.h5", "bonds.h5"):
+        shutil.copy(loaded_run / name, run / name)
+    reference = read_load(loaded_run / "load.h5")
+
+    def kill_after_checkpoint(phase, done, total, **fields):
+        if (run / "load.h5").exists():
+            raise Interrupt
+
+    with pytest.raises(Interrupt):
+        load_stage.run(run, kill_after_checkpoint)
+    with h5py.File(run / "load.h5", "a") as h5:
+        n_before = h5["series/step"].shape[0]
+        checkpoint_step = h5["checkpoint"].attrs["step"]
+        del h5["series/solved_again"], h5["checkpoint/solved_again"]
+    result = invoke("load", run, "--resume")
+    assert result.exit_code == 0, result.output
+    resumed = read_load(run / "load.h5")
+    np.testing.assert_array_equal(resumed.series["strain"], reference.series["strain"])
+    solved_again = resumed.series["solved_again"]
+    assert np.isnan(solved_again[:n_before]).all()
+    counted = reference.series["solved_again"]
+    at_checkpoint = counted[reference.series["step"] == checkpoint_step][0]
+    np.testing.assert_array_equal(solved_again[n_before:], counted[n_before:] - at_checkpoint)

@@ -94,3 +94,20 @@ def mark_moved(q, q_ref, radius_bound, n_bodies, distance, batch, marked):
         if moved > distance:
             triggered = True
     return count if triggered else 0
+
+
+@njit(cache=True)
+def remember_positions(q, q_narrow, marked):
+    """q_narrow[b] = q[b] for the rows marked (n_rows,) bool, whose pairs a narrow phase has
+    just collided; return whether every row was (a full pass). One loop instead of numpy's
+    masked copy, which took 41 µs for the paper's 5004 rows, in nearly every step near its
+    peak."""
+    every = True
+    for b in range(q.shape[0]):
+        if marked[b]:
+            q_narrow[b, 0] = q[b, 0]
+            q_narrow[b, 1] = q[b, 1]
+            q_narrow[b, 2] = q[b, 2]
+        else:
+            every = False
+    return every

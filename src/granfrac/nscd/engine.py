@@ -22,7 +22,7 @@ from granfrac.contact.detect import (detect_contacts, index_pairs, pack_refreshe
                                      refresh_contacts, remap_slots, remember_contacts)
 from granfrac.contact.distant import (DISTANT_GAP, distant_contacts_hold, fastest_point,
                                       mark_distant)
-from granfrac.contact.persist import mark_moved
+from granfrac.contact.persist import mark_moved, remember_positions
 from granfrac.nscd import bonds as bond_kernels
 from granfrac.nscd.blocks import N_GROUPS, group_interactions, split_bodies
 from granfrac.nscd.contacts import assemble_contacts, end_contacts
@@ -337,8 +337,7 @@ class Engine:
             self._remember_contacts()
             self._pack_refreshed()
             self._index_contacts()
-        np.copyto(self.q_narrow, self.q, where=self.refresh[:, None])
-        if self.refresh.all():
+        if remember_positions(self.q, self.q_narrow, self.refresh):
             self.n_full_passes += 1
         else:
             self.n_partial_passes += 1
@@ -524,12 +523,14 @@ class Engine:
     def kept_contacts(self) -> dict[str, np.ndarray]:
         """The state of the contacts between steps: their fields (``contact_<name>``), which
         are distant (set at the last narrow phase, not from the gaps of now: contact.distant),
-        the coordinates of the last full pass and whether the next step runs one."""
+        the coordinates of the last full pass, whether the next step runs one, and how many
+        steps were solved again with every contact."""
         nc = self.n_contacts
         state = {f"contact_{name}": getattr(self.contacts, name)[:nc]
                  for name in self.KEPT_CONTACT_FIELDS}
         return dict(state, contact_distant=self._distant[:nc], q_narrow=self.q_narrow,
-                    full_pass_due=np.array(self.full_pass_due, dtype=np.bool_))
+                    full_pass_due=np.array(self.full_pass_due, dtype=np.bool_),
+                    solved_again=np.array(self.n_solved_again, dtype=np.int64))
 
     def restore_kept_contacts(self, state: dict[str, np.ndarray]) -> None:
         """Put back what ``kept_contacts`` gave (after the coordinates and ``restore_pairs``,
@@ -545,6 +546,7 @@ class Engine:
             self._set_distant(state["contact_distant"])
         self.q_narrow[:] = state["q_narrow"]
         self.full_pass_due = bool(state["full_pass_due"])
+        self.n_solved_again = int(state.get("solved_again", 0))  # a checkpoint of before: 0
         self.partial_pass_due = False
         if not self.full_pass_due:
             self._mark_moved()  # what the step before the checkpoint marked

@@ -14,6 +14,7 @@ differed too much before the peak for the test to be quasi-static (granfrac.curv
 from __future__ import annotations
 
 import logging
+import math
 import signal
 import time
 from dataclasses import dataclass, field
@@ -127,11 +128,14 @@ def _record(engine: Engine, test: Test, stats: StepStats, energy: float,
     values = dict(step=engine.step_count, time=engine.time, strain=strain, **measures,
                   broken_fraction=engine.n_broken / n_bonds,
                   n_broken=engine.n_broken, kinetic_energy=energy, iterations=stats.iterations,
-                  residual=stats.residual, n_contacts=stats.n_contacts)
+                  residual=stats.residual, n_contacts=stats.n_contacts,
+                  solved_again=engine.n_solved_again)
     values.update(engine.energy)
     values["energy_closure"] = energy_closure(engine.energy, energy, test.kinetic0)
+    n_records = len(test.records["step"])
     for name, value in values.items():
-        test.records.setdefault(name, []).append(float(value))
+        # A series that a resumed file of an earlier version lacks: NaN at its records.
+        test.records.setdefault(name, [math.nan] * n_records).append(float(value))
     return strain, lab.control_stress(measures)
 
 
