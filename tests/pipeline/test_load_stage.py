@@ -142,15 +142,13 @@ class Interrupt(Exception):
     pass
 
 
-def test_resume_continues_a_killed_run_to_the_same_series(loaded_run, tmp_path):
-    """Kill the load stage after its first checkpoint, resume it: the series, snapshots and
-    final state are bit-identical to the uninterrupted run's."""
+def killed_after_its_first_checkpoint(loaded_run, tmp_path):
+    """A copy of the loaded run's pack and bonds, its load stage killed once it has written its
+    first checkpoint; the run folder."""
     run = tmp_path / "run"
     run.mkdir()
     for name in ("pack.h5", "bonds.h5"):
         shutil.copy(loaded_run / name, run / name)
-    reference = read_load(loaded_run / "load.h5")
-    every = 1000  # the fixture config's checkpoint_every
 
     def kill_after_checkpoint(phase, done, total, **fields):
         if (run / "load.h5").exists():
@@ -158,6 +156,15 @@ def test_resume_continues_a_killed_run_to_the_same_series(loaded_run, tmp_path):
 
     with pytest.raises(Interrupt):
         load_stage.run(run, kill_after_checkpoint)
+    return run
+
+
+def test_resume_continues_a_killed_run_to_the_same_series(loaded_run, tmp_path):
+    """Kill the load stage after its first checkpoint, resume it: the series, snapshots and
+    final state are bit-identical to the uninterrupted run's."""
+    reference = read_load(loaded_run / "load.h5")
+    every = 1000  # the fixture config's checkpoint_every
+    run = killed_after_its_first_checkpoint(loaded_run, tmp_path)
     killed = read_load(run / "load.h5")
     assert killed.attrs["status"] == "running" and killed.checkpoint_step == every
     result = invoke("load", run, "--resume")
@@ -283,18 +290,8 @@ def test_a_checkpoint_of_a_version_without_a_series_resumes_with_nan_before_it(l
     """A load.h5 written before the ``solved_again`` series and its checkpoint counter existed
     resumes to the same mechanics: the series gets NaN at the records before the resume, and
     counts from zero at the checkpoint on."""
-    run = tmp_path / "run"
-    run.mkdir()
-    for name in ("pack.h5", "bonds.h5"):
-        shutil.copy(loaded_run / name, run / name)
     reference = read_load(loaded_run / "load.h5")
-
-    def kill_after_checkpoint(phase, done, total, **fields):
-        if (run / "load.h5").exists():
-            raise Interrupt
-
-    with pytest.raises(Interrupt):
-        load_stage.run(run, kill_after_checkpoint)
+    run = killed_after_its_first_checkpoint(loaded_run, tmp_path)
     with h5py.File(run / "load.h5", "a") as h5:
         n_before = h5["series/step"].shape[0]
         checkpoint_step = h5["checkpoint"].attrs["step"]
