@@ -209,9 +209,13 @@ class Engine:
         self._bond_rows_ready = False
         self._n_grouped_broken = int(np.count_nonzero(b.broken))
 
-    def _index_contacts(self) -> None:
-        """After the contact list changed: its sweep order and each pair's contacts."""
-        self._order_contacts()
+    def _index_contacts(self, distant: np.ndarray | None = None) -> None:
+        """After the contact list changed: which are distant (from their gaps, or as given:
+        a checkpoint's), the sweep order of the others and each pair's contacts."""
+        if distant is None:
+            self._order_contacts()
+        else:
+            self._set_distant(distant)
         index_pairs(self.n_contacts, self.contacts.slot, self.broad.n_pairs, self._pair_first,
                     self._pair_points)
 
@@ -541,9 +545,8 @@ class Engine:
         for name in self.KEPT_CONTACT_FIELDS:
             getattr(self.contacts, name)[:nc] = state[f"contact_{name}"]
         self.n_contacts = nc
-        self._index_contacts()
-        if "contact_distant" in state:  # else a checkpoint of before distant contacts
-            self._set_distant(state["contact_distant"])
+        # A checkpoint of before distant contacts has no flags: they are set from the gaps.
+        self._index_contacts(state.get("contact_distant"))
         self.q_narrow[:] = state["q_narrow"]
         self.full_pass_due = bool(state["full_pass_due"])
         self.n_solved_again = int(state.get("solved_again", 0))  # a checkpoint of before: 0
