@@ -55,7 +55,7 @@ def run_with_fused_multiply_adds(granfrac_args: list[str]) -> None:
             return plain(**kwargs)(args[0])
         return plain(*args, **kwargs)
 
-    numba.njit = fused  # before granfrac imports it
+    numba.njit = fused  # before granfrac.jit imports it
     from granfrac.cli import main as granfrac_main
 
     sys.argv = ["granfrac", *granfrac_args]

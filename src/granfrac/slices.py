@@ -8,7 +8,7 @@ not depend on the number of threads, so a result has the same bits on one thread
 
 from __future__ import annotations
 
-from numba import njit
+from granfrac.jit import njit
 
 N_SLICES = 64
 

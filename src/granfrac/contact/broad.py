@@ -12,7 +12,8 @@ gives the same list, and warm starting can match pairs across rebuilds by binary
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from granfrac.jit import njit
 
 OVERFLOW = -1
 

@@ -18,10 +18,11 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
-from numba import NumbaPerformanceWarning, njit, prange
+from numba import NumbaPerformanceWarning
 
 from granfrac.contact.narrow import (collide_discs, collide_polygon_disc, collide_polygons,
                                      collide_wall_disc, collide_wall_polygon)
+from granfrac.jit import njit, prange
 from granfrac.slices import N_SLICES, slice_bounds
 from granfrac.state import DISC
 

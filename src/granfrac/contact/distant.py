@@ -35,7 +35,8 @@ use it (stages.deposit): its grains fall and are shaken faster than the check al
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from granfrac.jit import njit
 
 # A contact with no impulse is distant beyond this many refresh distances (so at least
 # 8 of them clear after the 2 that its bodies may have moved): at the load's 1e-4 d, 1e-3 d.

@@ -19,9 +19,8 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
 from granfrac.geometry.polygon import MAX_VERTICES
+from granfrac.jit import njit
 
 # Ties between candidate reference faces are decided in favour of body A, of the earlier face, or
 # of the edge that follows the support vertex, unless the other wins by more than TIE_REL × an

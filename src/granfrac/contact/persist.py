@@ -29,8 +29,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
+from granfrac.jit import njit
 from granfrac.nscd.local import frame_velocity, unsigned
 
 # Below this angle cos θ rounds to 1 and sin θ to θ in double precision (θ²/2 < 2^-55 and

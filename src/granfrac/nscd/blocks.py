@@ -10,7 +10,8 @@ Gauss–Seidel sweep in one fixed order, so a step gives the same bits on one th
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from granfrac.jit import njit
 
 # Group of an interaction: 0 and 1 the blocks, SHARED the rest; start arrays have N_GROUPS + 1.
 N_BLOCKS = 2

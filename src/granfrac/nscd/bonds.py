@@ -20,8 +20,8 @@ when Δ_n > Δn_max (tension) or |Δ_t| > Δt_max (shear) — Eqs. (8) and (9).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
 
+from granfrac.jit import njit, prange
 from granfrac.nscd.blocks import N_GROUPS
 from granfrac.nscd.local import (apply_frame_impulse, frame_delassus, frame_velocity,
                                  rows_to_visit, set_frame, unsigned)

@@ -25,9 +25,8 @@ The bound is written ``u_n⁺ >= un_min``. Coulomb friction |r_t| <= μ r_n, r_t
 
 from __future__ import annotations
 
-from numba import njit, prange
-
 from granfrac.contact.persist import advance_contact
+from granfrac.jit import njit, prange
 from granfrac.nscd.energy import contact_work
 from granfrac.nscd.local import (apply_frame_impulse, frame_delassus, frame_velocity,
                                  rows_to_visit, set_frame, unsigned)

@@ -15,8 +15,7 @@ records every term and their closure.
 
 from __future__ import annotations
 
-from numba import njit
-
+from granfrac.jit import njit
 from granfrac.nscd.local import frame_velocity, unsigned
 
 

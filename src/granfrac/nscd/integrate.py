@@ -7,7 +7,8 @@ inverse mass whose velocity is prescribed, so the same update moves them.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+
+from granfrac.jit import njit, prange
 
 
 @njit(cache=True)

@@ -21,7 +21,8 @@ as its *frame* row (n_x, n_y, r_i × n, r_i × t, r_j × n, r_j × t), which eve
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from granfrac.jit import njit
 
 # Columns of a frame row.
 FRAME_SIZE = 6

@@ -28,8 +28,8 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit, prange
 
+from granfrac.jit import njit, prange
 from granfrac.nscd.blocks import N_BLOCKS, N_GROUPS, SHARED
 from granfrac.nscd.bonds import sweep_bonds
 from granfrac.nscd.contacts import sweep_contacts
