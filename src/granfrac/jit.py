@@ -29,7 +29,7 @@ from numba.core import caching
 __all__ = ["njit", "prange", "depended_files", "follow_sources", "imported_files",
            "sources_digest"]
 
-# Numba 0.59–0.67 call the class that picks a kernel's cache locator _CacheImpl.
+# The class that picks a kernel's cache locator (named _CacheImpl in older Numba releases).
 _CACHE_IMPL = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl")
 _PACKAGES: list[Path] = []  # the package folders whose kernels get the stamp
 
@@ -107,7 +107,7 @@ class _SourcesLocator(caching._CacheLocator):
     def __init__(self, inner, digest: str) -> None:
         self._inner = inner
         self._digest = digest
-        self._py_file = inner._py_file  # Numba's warnings read it
+        self._py_file = getattr(inner, "_py_file", None)  # Numba's warnings read it
 
     def ensure_cache_path(self):
         self._inner.ensure_cache_path()

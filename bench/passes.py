@@ -1,0 +1,107 @@
+"""Why the partial narrow phases run, and what the steps solved again cost, from a checkpoint.
+
+Resumes RUN_DIR's load from the last checkpoint of its load.h5 (as ``granfrac load --resume``
+does) and takes ``--steps`` steps. Before each it reads the engine's own test (contact.persist
+``mark_moved``): the bodies beyond half ``refresh_distance`` from where their last narrow phase
+saw them trigger a pass, which collides the pairs of those beyond a quarter. Prints how many
+steps ran a pass, the triggering bodies a pass, how many of them had no contact point within
+DISTANT_GAP refresh distances (flying fragments, grains leaving a free side), the steps whose
+every trigger was of that kind, the bodies marked a pass; and the steps solved again with every
+contact (contact.distant), their count and wall time against the window's.
+
+    .venv/bin/python bench/passes.py runs/p29_120k --steps 300
+    .venv/bin/python bench/passes.py runs/p29_120k --steps 50000 --no-triggers   # re-solves only
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from granfrac.contact.distant import DISTANT_GAP
+from granfrac.nscd.engine import Engine
+from sweep import resumed_scene
+
+
+def moved_since_narrow_phase(engine) -> np.ndarray:
+    """|Δx| + |Δθ| r_bound of every row since its last narrow phase, as ``mark_moved`` reads it."""
+    delta = engine.q - engine.q_narrow
+    moved = np.hypot(delta[:, 0], delta[:, 1])
+    nb = engine.n_bodies
+    moved[:nb] += np.abs(delta[:nb, 2]) * engine.radius_bound
+    return moved
+
+
+def near_bodies(engine) -> np.ndarray:
+    """Rows with a contact point within DISTANT_GAP refresh distances."""
+    c, nc = engine.contacts, engine.n_contacts
+    close = c.gap[:nc] < DISTANT_GAP * engine.params.refresh_distance
+    near = np.zeros(len(engine.q), dtype=bool)
+    near[c.i[:nc][close]] = True
+    near[c.j[:nc][close]] = True
+    return near
+
+
+def timed_solves_again(counts: dict) -> None:
+    """Wrap Engine._solve_with_every_contact to count its calls and seconds into counts."""
+    solve_again = Engine._solve_with_every_contact
+
+    def timed(self, n_intact):
+        started = time.perf_counter()
+        try:
+            return solve_again(self, n_intact)
+        finally:
+            counts["seconds"] += time.perf_counter() - started
+            counts["n"] += 1
+
+    Engine._solve_with_every_contact = timed
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("run_dir", type=Path)
+    parser.add_argument("--steps", type=int, default=300)
+    parser.add_argument("--no-triggers", action="store_true",
+                        help="time the steps only (the triggers' reading costs a few ms a step)")
+    args = parser.parse_args()
+    engine = resumed_scene(args.run_dir, 0).engine
+    p = engine.params
+    half = 0.5 * p.refresh_distance if p.local_refresh else p.refresh_distance
+    solved_again = dict(n=0, seconds=0.0)
+    timed_solves_again(solved_again)
+    first = engine.step_count
+    passes = triggers = isolated = only_isolated = marked = 0
+    elapsed = 0.0
+    for _ in range(args.steps):
+        if not args.no_triggers:
+            moved = moved_since_narrow_phase(engine)
+            triggering = np.flatnonzero(moved > half)
+            if len(triggering):
+                alone = ~near_bodies(engine)[triggering]
+                passes += 1
+                triggers += len(triggering)
+                isolated += int(alone.sum())
+                only_isolated += bool(alone.all())
+                marked += int(np.count_nonzero(moved > 0.5 * half))
+        started = time.perf_counter()
+        engine.step()
+        elapsed += time.perf_counter() - started
+    per_pass = max(passes, 1)
+    print(f"{args.steps} steps from step {first}: {elapsed:.1f} s in the steps, "
+          f"{1e3 * elapsed / args.steps:.2f} ms a step")
+    if not args.no_triggers:
+        print(f"passes at {passes} steps; {triggers / per_pass:.1f} triggering bodies a pass, "
+              f"{isolated / per_pass:.1f} of them with no contact point within {DISTANT_GAP:g} "
+              f"refresh distances; {only_isolated} passes triggered by such bodies only; "
+              f"{marked / per_pass:.0f} bodies marked a pass")
+    seconds, n = solved_again["seconds"], solved_again["n"]
+    print(f"{n} steps solved again with every contact: {seconds:.2f} s "
+          f"({100 * seconds / max(elapsed, 1e-9):.1f}% of the steps' time), "
+          f"{1e3 * seconds / max(n, 1):.2f} ms each")
+
+
+if __name__ == "__main__":
+    main()
