@@ -29,8 +29,10 @@ from numba.core import caching
 __all__ = ["njit", "prange", "depended_files", "follow_sources", "imported_files",
            "sources_digest"]
 
-# The class that picks a kernel's cache locator (named _CacheImpl in older Numba releases).
-_CACHE_IMPL = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl")
+# The class that picks a kernel's cache locator (named _CacheImpl in older Numba releases):
+# private to Numba, so a release without either name leaves the kernels to Numba's own stamp
+# (tests/test_jit.py then fails) rather than stop granfrac at import.
+_CACHE_IMPL = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl", None)
 _PACKAGES: list[Path] = []  # the package folders whose kernels get the stamp
 
 
@@ -100,7 +102,7 @@ def sources_digest(path: Path, root: Path) -> str:
     return digest.hexdigest()
 
 
-class _SourcesLocator(caching._CacheLocator):
+class _SourcesLocator(getattr(caching, "_CacheLocator", object)):
     """Numba's own locator for a kernel of a followed package, its stamp extended by the
     digest of the modules the kernel's file depends on."""
 
@@ -141,7 +143,7 @@ def follow_sources(package_dir: Path) -> None:
     root = Path(package_dir).resolve()
     if root not in _PACKAGES:
         _PACKAGES.append(root)
-    if _SourcesLocator not in _CACHE_IMPL._locator_classes:
+    if _CACHE_IMPL is not None and _SourcesLocator not in _CACHE_IMPL._locator_classes:
         _CACHE_IMPL._locator_classes.insert(0, _SourcesLocator)
 
 
