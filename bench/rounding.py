@@ -43,10 +43,16 @@ def perturbed_pack(run_dir: Path, new_dir: Path, ulps: int) -> Path:
 
 
 def run_with_fused_multiply_adds(granfrac_args: list[str]) -> None:
-    """``granfrac granfrac_args`` with numba.njit compiling every kernel with FMA contraction."""
+    """``granfrac granfrac_args`` with numba.njit compiling every kernel with FMA contraction,
+    cached apart: Numba's cache keys a kernel on its signature and source, not its flags, so
+    in the project's cache these kernels would take the place of the engine's."""
+    # Before numba is imported: its config reads the variable then, and a kernel's cache
+    # folder is chosen when the kernel is declared, before any compilation reloads it.
+    if "numba" in sys.modules:
+        raise SystemExit("numba was imported before the FMA cache folder could be set")
+    os.environ["NUMBA_CACHE_DIR"] = str(Path(tempfile.gettempdir()) / "granfrac-fma")
     import numba
 
-    os.environ.setdefault("NUMBA_CACHE_DIR", str(Path(tempfile.gettempdir()) / "granfrac-fma"))
     plain = numba.njit
 
     def fused(*args, **kwargs):
