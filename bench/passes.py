@@ -22,17 +22,17 @@ from pathlib import Path
 import numpy as np
 
 from granfrac.contact.distant import DISTANT_GAP
-from granfrac.nscd.engine import Engine
+from granfrac.contact.persist import mark_moved
 from sweep import resumed_scene
+from timing import Timer
 
 
-def moved_since_narrow_phase(engine) -> np.ndarray:
-    """|Δx| + |Δθ| r_bound of every row since its last narrow phase, as ``mark_moved`` reads it."""
-    delta = engine.q - engine.q_narrow
-    moved = np.hypot(delta[:, 0], delta[:, 1])
-    nb = engine.n_bodies
-    moved[:nb] += np.abs(delta[:nb, 2]) * engine.radius_bound
-    return moved
+def beyond(engine, distance: float, rows: np.ndarray) -> np.ndarray:
+    """The rows that have moved by more than ``distance`` since their last narrow phase, by the
+    engine's own measure (``mark_moved``, which writes them into the scratch ``rows``)."""
+    mark_moved(engine.q, engine.q_narrow, engine.radius_bound, engine.n_bodies, distance,
+               distance, rows)
+    return rows
 
 
 def near_bodies(engine) -> np.ndarray:
@@ -45,21 +45,6 @@ def near_bodies(engine) -> np.ndarray:
     return near
 
 
-def timed_solves_again(counts: dict) -> None:
-    """Wrap Engine._solve_with_every_contact to count its calls and seconds into counts."""
-    solve_again = Engine._solve_with_every_contact
-
-    def timed(self, n_intact):
-        started = time.perf_counter()
-        try:
-            return solve_again(self, n_intact)
-        finally:
-            counts["seconds"] += time.perf_counter() - started
-            counts["n"] += 1
-
-    Engine._solve_with_every_contact = timed
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("run_dir", type=Path)
@@ -70,22 +55,22 @@ def main() -> None:
     engine = resumed_scene(args.run_dir, 0).engine
     p = engine.params
     half = 0.5 * p.refresh_distance if p.local_refresh else p.refresh_distance
-    solved_again = dict(n=0, seconds=0.0)
-    timed_solves_again(solved_again)
+    solve_again = engine._solve_with_every_contact = Timer(engine._solve_with_every_contact)
+    solved_before = engine.n_solved_again
     first = engine.step_count
+    rows = np.zeros(len(engine.q), dtype=np.bool_)
     passes = triggers = isolated = only_isolated = marked = 0
     elapsed = 0.0
     for _ in range(args.steps):
         if not args.no_triggers:
-            moved = moved_since_narrow_phase(engine)
-            triggering = np.flatnonzero(moved > half)
+            triggering = np.flatnonzero(beyond(engine, half, rows))
             if len(triggering):
                 alone = ~near_bodies(engine)[triggering]
                 passes += 1
                 triggers += len(triggering)
                 isolated += int(alone.sum())
                 only_isolated += bool(alone.all())
-                marked += int(np.count_nonzero(moved > 0.5 * half))
+                marked += int(np.count_nonzero(beyond(engine, 0.5 * half, rows)))
         started = time.perf_counter()
         engine.step()
         elapsed += time.perf_counter() - started
@@ -97,7 +82,7 @@ def main() -> None:
               f"{isolated / per_pass:.1f} of them with no contact point within {DISTANT_GAP:g} "
               f"refresh distances; {only_isolated} passes triggered by such bodies only; "
               f"{marked / per_pass:.0f} bodies marked a pass")
-    seconds, n = solved_again["seconds"], solved_again["n"]
+    seconds, n = solve_again.total, engine.n_solved_again - solved_before
     print(f"{n} steps solved again with every contact: {seconds:.2f} s "
           f"({100 * seconds / max(elapsed, 1e-9):.1f}% of the steps' time), "
           f"{1e3 * seconds / max(n, 1):.2f} ms each")
