@@ -36,7 +36,7 @@ KERNELS = ("detect_contacts", "assemble_contacts", "solve_interactions", "end_co
            "world_vertices", "update_rotations", "update_positions", "add_slices",
            "mark_moved", "refresh_contacts", "pack_refreshed", "index_pairs",
            "remember_contacts", "group_interactions", "mark_distant", "fastest_point",
-           "distant_contacts_hold")
+           "distant_contacts_hold", "mark_pairs")
 BOND_KERNELS = ("assemble_bonds", "explicit_bond_impulses", "end_bonds", "clear_broken")
 
 
@@ -68,11 +68,14 @@ def main() -> None:
         engine.step()
     rebuild = engine._rebuild_pairs = Timer(engine._rebuild_pairs)
     sweeps = updates = 0
-    with (timed_kernels(engine_module, KERNELS) as timers,
+    # An older engine (a worktree's) may lack some of them.
+    kernels = [name for name in KERNELS if hasattr(engine_module, name)]
+    with (timed_kernels(engine_module, kernels) as timers,
           timed_kernels(engine_module.bond_kernels, BOND_KERNELS) as bond_timers):
         start, cpu_start = time.perf_counter(), time.process_time()
         passes = engine.n_full_passes
         partial = engine.n_partial_passes
+        collided = getattr(engine, "n_pairs_collided", 0)
         solved_again = engine.n_solved_again
         for _ in range(args.steps):
             stats = engine.step()
@@ -95,6 +98,10 @@ def main() -> None:
           f"update, {engine.broad.n_rebuilds} broad-phase rebuilds, "
           f"{engine.n_full_passes - passes} full and {engine.n_partial_passes - partial} partial "
           f"narrow phases; CPU {ms * cpu:.2f} ms/step")
+    if hasattr(engine, "n_pairs_collided"):  # an older engine collides every pair of a row
+        n_partial = max(engine.n_partial_passes - partial, 1)
+        print(f"pairs collided by a partial narrow phase: "
+              f"{(engine.n_pairs_collided - collided) / n_partial:.0f}")
     for name, timer in sorted(timers.items(), key=lambda item: -item[1].total):
         print(f"  {name:<22} {ms * timer.total:8.3f} ms  {100 * timer.total / total:5.1f} %")
     rest = total - sum(t.total for t in timers.values())

@@ -3,11 +3,12 @@
 Resumes RUN_DIR's load from the last checkpoint of its load.h5 (as ``granfrac load --resume``
 does) and takes ``--steps`` steps. Before each it reads the engine's own test (contact.persist
 ``mark_moved``): the bodies beyond half ``refresh_distance`` from where their last narrow phase
-saw them trigger a pass, which collides the pairs of those beyond a quarter. Prints how many
-steps ran a pass, the triggering bodies a pass, how many of them had no contact point within
-DISTANT_GAP refresh distances (flying fragments, grains leaving a free side), the steps whose
-every trigger was of that kind, the bodies marked a pass; and the steps solved again with every
-contact (contact.distant), their count and wall time against the window's.
+saw them trigger a pass, which looks at the pairs of those beyond a quarter and collides those
+of them that have moved relative to themselves (``mark_pairs``). Prints how many steps ran a
+pass, the triggering bodies a pass, how many of them had no contact point within DISTANT_GAP
+refresh distances (flying fragments, grains leaving a free side), the steps whose every trigger
+was of that kind, the bodies marked and the pairs collided a pass; and the steps solved again
+with every contact (contact.distant), their count and wall time against the window's.
 
     .venv/bin/python bench/passes.py runs/p29_120k --steps 300
     .venv/bin/python bench/passes.py runs/p29_120k --steps 50000 --no-triggers   # re-solves only
@@ -60,6 +61,7 @@ def main() -> None:
     first = engine.step_count
     rows = np.zeros(len(engine.q), dtype=np.bool_)
     passes = triggers = isolated = only_isolated = marked = 0
+    collided = getattr(engine, "n_pairs_collided", 0)  # an older engine has no such count
     elapsed = 0.0
     for _ in range(args.steps):
         if not args.no_triggers:
@@ -81,7 +83,9 @@ def main() -> None:
         print(f"passes at {passes} steps; {triggers / per_pass:.1f} triggering bodies a pass, "
               f"{isolated / per_pass:.1f} of them with no contact point within {DISTANT_GAP:g} "
               f"refresh distances; {only_isolated} passes triggered by such bodies only; "
-              f"{marked / per_pass:.0f} bodies marked a pass")
+              f"{marked / per_pass:.0f} bodies marked a pass, "
+              f"{(getattr(engine, 'n_pairs_collided', 0) - collided) / per_pass:.0f} pairs "
+              f"collided a pass")
     seconds, n = solve_again.total, engine.n_solved_again - solved_before
     print(f"{n} steps solved again with every contact: {seconds:.2f} s "
           f"({100 * seconds / max(elapsed, 1e-9):.1f}% of the steps' time), "

@@ -240,8 +240,9 @@ def test_the_compaction_solves_and_collides_within_its_own_bounds():
     default = wall_moves()
     assert (default.tol, default.max_iter) == (compaction.COMPACTION_TOL,
                                                compaction.COMPACTION_MAX_ITER)
-    assert default.refresh_distance == compaction.COMPACTION_REFRESH_DISTANCE == 2e-3
-    assert wall_moves(contact={"refresh_distance": 0.0}).refresh_distance == 2e-3
+    # The default alert's quarter (0.05 / 4), the most it allows.
+    assert default.refresh_distance == compaction.COMPACTION_REFRESH_DISTANCE == 1.25e-2
+    assert wall_moves(contact={"refresh_distance": 0.0}).refresh_distance == 1.25e-2
     assert wall_moves(solver={"tol": 0.05, "max_iter": 30}).tol == 0.05
     assert wall_moves(solver={"max_iter": 30}).max_iter == 30
     small_alert = wall_moves(contact={"alert": 4e-3, "refresh_distance": 1e-4})

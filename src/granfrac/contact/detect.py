@@ -4,13 +4,13 @@ Each candidate pair ``p`` owns two slots ``2p`` and ``2p + 1`` that remember, fr
 next, the feature id and the impulse of each of its contact points (Box2D's manifold ids). A new
 point whose feature id matches a remembered one starts from that impulse.
 
-A narrow phase can also be run for some pairs only (contact.persist): the pairs of the bodies
-marked for refresh are collided again and the others keep their points. When every pair
+A narrow phase can also be run for some pairs only (contact.persist): the pairs marked in a
+``collide`` mask (n_pairs,) are collided again and the others keep their points. When every pair
 collided keeps its number of points (nearly always under slow loading), the new points are
 written over the old ones in place (``refresh_contacts``); otherwise the list is packed again
 (``pack_refreshed``) from those fresh points and the kept points of the other pairs, which the
 slots hold with each point's gap, normal and position: the list that a narrow phase of the
-marked pairs (``detect_contacts`` with a refresh mask) gives, without colliding them twice.
+marked pairs (``detect_contacts`` with that mask) gives, without colliding them twice.
 """
 
 from __future__ import annotations
@@ -71,9 +71,9 @@ warnings.filterwarnings("ignore", r"(?s).*def _collide_marked\(", NumbaPerforman
 
 @njit(cache=True, parallel=True)
 def _collide_marked(first, last, pair_i, pair_j, n_bodies, kind, q, radius_bound,
-                    vertex_offsets, world_vertices, wall_normal, alert, refresh, gap, normal,
+                    vertex_offsets, world_vertices, wall_normal, alert, collide, gap, normal,
                     point, feature, count):
-    """The narrow phase of the pairs first:last with a row marked in refresh: the points of
+    """The narrow phase of the pairs first:last marked in collide: the points of
     pair p into slots 2p, 2p + 1 of gap, normal, point and feature, their number into count[p]
     (the other pairs' slots and counts are left as they are).
 
@@ -86,7 +86,7 @@ def _collide_marked(first, last, pair_i, pair_j, n_bodies, kind, q, radius_bound
     for p in range(first, last):
         a = pair_i[p]
         b = pair_j[p]
-        if refresh[a] or refresh[b]:
+        if collide[p]:
             s = 2 * p
             count[p] = _collide(a, b, n_bodies, kind, q, radius_bound, vertex_offsets,
                                 world_vertices, wall_normal, alert, gap[s:s + 2], normal[s],
@@ -112,13 +112,13 @@ def _kept(p, slot_feature, slot_gap, slot_normal, slot_point, gap, normal, point
 
 @njit(cache=True, parallel=True)
 def detect_contacts(pair_i, pair_j, n_pairs, n_bodies, kind, q, radius_bound, vertex_offsets,
-                    world_vertices, wall_normal, alert, mu_pp, mu_pw, refresh, slot_feature,
+                    world_vertices, wall_normal, alert, mu_pp, mu_pw, collide, slot_feature,
                     slot_r, slot_gap, slot_normal, slot_point, c_i, c_j, c_normal, c_point,
                     c_gap, c_mu, c_feature, c_slot, c_r, pair_count):
     """Fill the contact arrays from the candidate pairs; return the number of contacts.
 
-    refresh (n_rows,) bool: the pairs of a marked row are collided, the others keep the points
-    in their slots (all marked: a full narrow phase). slot_feature (2P,) int64 and slot_r
+    collide (P,) bool: the pairs marked are collided, the others keep the points in their
+    slots (all marked: a full narrow phase; contact.persist ``mark_pairs``). slot_feature (2P,) int64 and slot_r
     (2P, 2) hold last step's feature ids and impulses per slot (-1: empty), slot_gap (2P,),
     slot_normal and slot_point (2P, 2) their points (``remember_contacts``). Outputs, fields of
     a ContactArrays record (nscd.interactions, capacity >= 2 n_pairs; a parallel kernel takes
@@ -133,10 +133,10 @@ def detect_contacts(pair_i, pair_j, n_pairs, n_bodies, kind, q, radius_bound, ve
     """
     for slice_ in prange(N_SLICES):
         first, last = slice_bounds(slice_, n_pairs)
-        _keep_unmarked(first, last, pair_i, pair_j, refresh, slot_feature, slot_gap,
-                       slot_normal, slot_point, c_gap, c_normal, c_point, c_feature, pair_count)
+        _keep_unmarked(first, last, collide, slot_feature, slot_gap, slot_normal, slot_point,
+                       c_gap, c_normal, c_point, c_feature, pair_count)
         _collide_marked(first, last, pair_i, pair_j, n_bodies, kind, q, radius_bound,
-                        vertex_offsets, world_vertices, wall_normal, alert, refresh, c_gap,
+                        vertex_offsets, world_vertices, wall_normal, alert, collide, c_gap,
                         c_normal, c_point, c_feature, pair_count)
     return _pack_points(0, n_pairs, 0, pair_i, pair_j, n_bodies, mu_pp, mu_pw, pair_count,
                         c_gap, c_normal, c_point, c_feature, slot_feature, slot_r, c_i, c_j,
@@ -144,13 +144,13 @@ def detect_contacts(pair_i, pair_j, n_pairs, n_bodies, kind, q, radius_bound, ve
 
 
 @njit(cache=True, parallel=True)
-def pack_refreshed(pair_i, pair_j, n_pairs, n_bodies, mu_pp, mu_pw, refresh, slot_feature,
+def pack_refreshed(pair_i, pair_j, n_pairs, n_bodies, mu_pp, mu_pw, collide, slot_feature,
                    slot_r, slot_gap, slot_normal, slot_point, fresh_gap, fresh_normal,
                    fresh_point, fresh_feature, fresh_count, slice_first, c_i, c_j, c_normal,
                    c_point, c_gap, c_mu, c_feature, c_slot, c_r):
     """The contact list after a ``refresh_contacts`` that could not write in place (a pair
     collided gained or lost a point): the list that ``detect_contacts`` gives with the same
-    refresh mask, from the fresh points that refresh_contacts left in fresh_* and fresh_count
+    collide mask, from the fresh points that refresh_contacts left in fresh_* and fresh_count
     (the marked pairs') and the kept points in the slots (the others'), without colliding the
     pairs a second time; return the number of contacts. The slots hold the contacts of before
     (``remember_contacts``); the outputs are fields of ContactArrays, as in detect_contacts.
@@ -161,9 +161,8 @@ def pack_refreshed(pair_i, pair_j, n_pairs, n_bodies, mu_pp, mu_pw, refresh, slo
     """
     for slice_ in prange(N_SLICES):
         first, last = slice_bounds(slice_, n_pairs)
-        _keep_unmarked(first, last, pair_i, pair_j, refresh, slot_feature, slot_gap,
-                       slot_normal, slot_point, fresh_gap, fresh_normal, fresh_point,
-                       fresh_feature, fresh_count)
+        _keep_unmarked(first, last, collide, slot_feature, slot_gap, slot_normal, slot_point,
+                       fresh_gap, fresh_normal, fresh_point, fresh_feature, fresh_count)
         n_points = 0
         for p in range(first, last):
             n_points += fresh_count[p]
@@ -181,12 +180,12 @@ def pack_refreshed(pair_i, pair_j, n_pairs, n_bodies, mu_pp, mu_pw, refresh, slo
 
 
 @njit(cache=True, inline="always")
-def _keep_unmarked(first, last, pair_i, pair_j, refresh, slot_feature, slot_gap, slot_normal,
-                   slot_point, gap, normal, point, feature, count):
-    """The kept points of the pairs first:last with no row marked in refresh, from their
-    slots into slots 2p, 2p + 1 of gap, normal, point and feature; their number into count."""
+def _keep_unmarked(first, last, collide, slot_feature, slot_gap, slot_normal, slot_point, gap,
+                   normal, point, feature, count):
+    """The kept points of the pairs first:last not marked in collide, from their slots into
+    slots 2p, 2p + 1 of gap, normal, point and feature; their number into count."""
     for p in range(first, last):
-        if not (refresh[pair_i[p]] or refresh[pair_j[p]]):
+        if not collide[p]:
             s = 2 * p
             count[p] = _kept(p, slot_feature, slot_gap, slot_normal, slot_point, gap[s:s + 2],
                              normal[s:s + 2], point[s:s + 2], feature[s:s + 2])
@@ -244,10 +243,10 @@ def index_pairs(n_contacts, c_slot, n_pairs, pair_first, pair_points):
 
 @njit(cache=True, parallel=True)
 def refresh_contacts(pair_i, pair_j, n_pairs, n_bodies, kind, q, radius_bound, vertex_offsets,
-                     world_vertices, wall_normal, alert, refresh, pair_first, pair_points,
+                     world_vertices, wall_normal, alert, collide, pair_first, pair_points,
                      fresh_gap, fresh_normal, fresh_point, fresh_feature, fresh_count,
                      c_normal, c_point, c_gap, c_feature, c_r):
-    """Collide again the pairs of the rows marked in refresh (n_rows,) and write their points
+    """Collide again the pairs marked in collide (n_pairs,) and write their points
     over their contacts, in place, if every one of them keeps its number of points; return
     whether it did (if not, no contact is changed, and ``pack_refreshed`` makes the new list
     from the fresh points).
@@ -261,14 +260,14 @@ def refresh_contacts(pair_i, pair_j, n_pairs, n_bodies, kind, q, radius_bound, v
         for p in range(first, last):
             fresh_count[p] = pair_points[p]
         _collide_marked(first, last, pair_i, pair_j, n_bodies, kind, q, radius_bound,
-                        vertex_offsets, world_vertices, wall_normal, alert, refresh, fresh_gap,
+                        vertex_offsets, world_vertices, wall_normal, alert, collide, fresh_gap,
                         fresh_normal, fresh_point, fresh_feature, fresh_count)
     for p in range(n_pairs):
         if fresh_count[p] != pair_points[p]:
             return False
     for p in prange(n_pairs):
         n_points = pair_points[p]
-        if n_points == 0 or not (refresh[pair_i[p]] or refresh[pair_j[p]]):
+        if n_points == 0 or not collide[p]:
             continue
         first = pair_first[p]
         last = first + n_points - 1

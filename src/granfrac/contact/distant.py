@@ -11,9 +11,9 @@ and its impulse is zero, and so is the other point of its pair if it has two. Th
 which are after every narrow phase, full or partial (``mark_distant``), and leaves them out of
 the sweep order: no assembly, no sweep, no end of step; their point, gap and zero impulse stay
 as they were set. Such a contact cannot close
-unseen. Since it was set, neither of its bodies has moved by more than ``refresh_distance``
-(contact.persist: else the pair would have been collided again), so its gap has shrunk by at
-most 2 refresh_distance before the step; within the step it shrinks by at most
+unseen. Since it was set, its pair has moved relative to itself by at most 1.75
+``refresh_distance`` (contact.persist: else it would have been collided again), so its gap has
+shrunk by less than 2 refresh_distance before the step; within the step it shrinks by at most
 h (s_i + s_j), with s = θ s(v⁺) + (1 − θ) s(v⁻) a bound on the speed of a body's points,
 s(v) = |v_x| + |v_y| + |ω| r_bound (no ω for a wall). So once the step is solved the engine
 checks

@@ -16,21 +16,43 @@ clipped point sliding along an inclined edge: the slide times the angle between 
 
 Each body (grain or wall) remembers where it was at its last narrow phase. Once one has moved, or
 a vertex of it has turned, by more than half of ``refresh_distance`` since (``mark_moved``),
-the next step runs the narrow phase again for the pairs of every body that has moved by more
-than a quarter of it; the other pairs keep their points.
-A pair is collided whenever one of its bodies is, so since its last narrow phase each of its
-bodies has moved by at most twice that half: ``refresh_distance``, as when every pair was
-collided at once. A full narrow phase runs when the broad phase is rebuilt and whenever a stage
-asks for one. ``refresh_distance`` is far below ``alert``, so that no pair the last pass left
-out can have come into touch.
+the next step runs a narrow phase for the pairs of the bodies that have moved by more than a
+quarter of it (the marked bodies, whose positions are then remembered again).
+
+Of those pairs, only the ones that have moved *relative to each other* are collided
+(``mark_pairs``): a motion that two bodies share moves their kept points exactly and changes no
+gap. Each candidate pair remembers the relative pose of its bodies at its own last narrow phase,
+and its motion since is
+
+    m = |Δ(x_j − x_i)| + |Δθ_i| r_i + |Δθ_j| r_j      (no turn for a wall),
+
+which bounds the change of the vector between any point of i and any point of j, so of their
+gap. A pair is collided once m exceeds PAIR_SHARE × ``refresh_distance``. A pair is looked at
+whenever one of its bodies is marked. After a look, the body marked then moves by at most half
+``refresh_distance`` before it is marked again, and the other, unmarked at the look (at most a
+quarter from its own mark), by at most a quarter and a half. So a pair's motion since its last
+narrow phase stays below (PAIR_SHARE + 5/4) ``refresh_distance``, 1.75 of it (plus twice the
+largest motion of a body in one step, by which a half is crossed), below the 2 of the two
+bodies' own bounds when every pair of a marked body was collided (contact.distant reads it).
+Under load most of the motion is the sample's own shortening, shared by neighbours: near the
+paper's peak a pass, at nearly every step, collides about 60 pairs, where it collided every
+pair of its 300 or so marked bodies before (docs/performance.md). A stage that refreshes every
+pair (``local_refresh`` off: the pack) collides every pair of a marked body. A full narrow
+phase runs when the broad phase is rebuilt and whenever a stage asks for one.
+``refresh_distance`` is far below ``alert``, so that no pair the last pass left out can have
+come into touch.
 """
 
 from __future__ import annotations
 
 import math
 
-from granfrac.jit import njit
+from granfrac.jit import njit, prange
 from granfrac.nscd.local import frame_velocity, unsigned
+
+# A pair of a marked body is collided again once it has moved relative to itself by this share of
+# refresh_distance since its last narrow phase (mark_pairs).
+PAIR_SHARE = 0.5
 
 # Below this angle cos θ rounds to 1 and sin θ to θ in double precision (θ²/2 < 2^-55 and
 # θ²/6 < 2^-56: under half an ulp), so these are the library's values without its two calls:
@@ -110,3 +132,42 @@ def remember_positions(q, q_narrow, marked):
         else:
             every = False
     return every
+
+
+@njit(cache=True, inline="always")
+def _pair_motion(p, a, b, q, pair_ref, radius_bound, n_bodies):
+    """Motion of pair p (rows a, b; b a grain, a a grain or a wall) relative to itself since
+    pair_ref[p] (``mark_pairs``): |Δ(x_b − x_a)| + |Δθ_a| r_a + |Δθ_b| r_b."""
+    dx = q[b, 0] - q[a, 0] - pair_ref[p, 0]
+    dy = q[b, 1] - q[a, 1] - pair_ref[p, 1]
+    moved = math.sqrt(dx * dx + dy * dy) + abs(q[b, 2] - pair_ref[p, 3]) * radius_bound[b]
+    if a < n_bodies:
+        moved += abs(q[a, 2] - pair_ref[p, 2]) * radius_bound[a]
+    return moved
+
+
+@njit(cache=True, parallel=True)
+def mark_pairs(pair_i, pair_j, n_pairs, marked, q, pair_ref, radius_bound, n_bodies, threshold,
+               collide):
+    """collide[p] (n_pairs,) bool: whether the next narrow phase collides pair p, that is one
+    of its rows is marked (``mark_moved``) and it has moved relative to itself by more than
+    ``threshold`` since its last narrow phase (a negative threshold: every pair of a marked
+    row). The pairs marked remember their relative pose now, pair_ref[p] = (x_j − x_i,
+    y_j − y_i, θ_i, θ_j): the narrow phase collides them at these coordinates, before the
+    step moves them. Return how many are marked."""
+    count = 0
+    for p in prange(n_pairs):
+        a = pair_i[p]
+        b = pair_j[p]
+        hit = False
+        if marked[a] or marked[b]:
+            hit = threshold < 0.0 or _pair_motion(p, a, b, q, pair_ref, radius_bound,
+                                                  n_bodies) > threshold
+        collide[p] = hit
+        if hit:
+            pair_ref[p, 0] = q[b, 0] - q[a, 0]
+            pair_ref[p, 1] = q[b, 1] - q[a, 1]
+            pair_ref[p, 2] = q[a, 2]
+            pair_ref[p, 3] = q[b, 2]
+            count += 1
+    return count

@@ -22,7 +22,7 @@ from granfrac.contact.detect import (detect_contacts, index_pairs, pack_refreshe
                                      refresh_contacts, remap_slots, remember_contacts)
 from granfrac.contact.distant import (DISTANT_GAP, distant_contacts_hold, fastest_point,
                                       mark_distant)
-from granfrac.contact.persist import mark_moved, remember_positions
+from granfrac.contact.persist import PAIR_SHARE, mark_moved, mark_pairs, remember_positions
 from granfrac.nscd import bonds as bond_kernels
 from granfrac.nscd.blocks import N_GROUPS, group_interactions, split_bodies
 from granfrac.nscd.contacts import assemble_contacts, end_contacts
@@ -146,6 +146,7 @@ class Engine:
         self.partial_pass_due = False
         self.n_full_passes = 0
         self.n_partial_passes = 0
+        self.n_pairs_collided = 0  # by the partial passes
         self.rot = np.zeros((n_rows, 2))
         self.rot_angle = np.full(n_rows, np.nan)  # the angles of rot (nscd.integrate)
         self.broad = BroadPhase(nb, n_rows, params.alert, params.margin)
@@ -179,6 +180,10 @@ class Engine:
         self._slice_first = np.zeros(N_SLICES + 1, dtype=np.int64)
         self.n_contacts = 0
         self._pair_count = np.zeros(pair_capacity, dtype=np.int64)
+        # The pairs that the next narrow phase collides, and each pair's relative pose at its
+        # last one (contact.persist mark_pairs).
+        self.collide = np.ones(pair_capacity, dtype=np.bool_)
+        self.pair_ref = np.zeros((pair_capacity, 4))
         # The distant contacts (contact.distant): which, how many, the smallest gap of them.
         self._distant = np.zeros(cap, dtype=np.bool_)
         self._wide_open = np.zeros(cap, dtype=np.bool_)
@@ -267,6 +272,7 @@ class Engine:
         self._place_vertices()
         if self.broad.stale(self.q, self.wall_normal):
             self._rebuild_pairs()
+        self._mark_pairs(every=True)
         return self._narrow_phase()
 
     def _place_vertices(self) -> None:
@@ -276,14 +282,14 @@ class Engine:
                        self.world_vertices)
 
     def _narrow_phase(self) -> int:
-        """The narrow phase of the candidate pairs of the rows marked in ``refresh`` (their
-        vertices placed), the other pairs keeping the points in their slots."""
+        """The narrow phase of the candidate pairs marked in ``collide`` (their vertices
+        placed), the other pairs keeping the points in their slots."""
         p = self.params
         c = self.contacts
         self.n_contacts = detect_contacts(
             self.broad.pair_i, self.broad.pair_j, self.broad.n_pairs, self.n_bodies, self.kind,
             self.q, self.radius_bound, self.vertex_offsets, self.world_vertices,
-            self.wall_normal, p.alert, p.mu_pp, p.mu_pw, self.refresh, self.slot_feature,
+            self.wall_normal, p.alert, p.mu_pp, p.mu_pw, self.collide, self.slot_feature,
             self.slot_r, self.slot_gap, self.slot_normal, self.slot_point, c.i, c.j, c.normal,
             c.point, c.gap, c.mu, c.feature, c.slot, c.r, self._pair_count)
         # Called from outside a step, it leaves the contacts unsorted: the next step detects.
@@ -305,9 +311,10 @@ class Engine:
 
     def _mark_moved(self) -> None:
         """Once a row has moved by more than half ``refresh_distance`` since its last narrow
-        phase, mark those that have moved by more than a quarter: the next step collides their
-        pairs again, the others keep their points (contact.persist). Without
-        ``local_refresh``, every pair once a row has moved by ``refresh_distance``."""
+        phase, mark those that have moved by more than a quarter: the next step collides those
+        of their pairs that have moved relative to themselves (``_mark_pairs``), the others keep
+        their points (contact.persist). Without ``local_refresh``, every pair once a row has
+        moved by ``refresh_distance``."""
         p = self.params
         distance = 0.5 * p.refresh_distance if p.local_refresh else p.refresh_distance
         if mark_moved(self.q, self.q_narrow, self.radius_bound, self.n_bodies, distance,
@@ -316,10 +323,22 @@ class Engine:
                 self.refresh[:] = True
             self.partial_pass_due = True
 
+    def _mark_pairs(self, every: bool = False) -> int:
+        """Mark in ``collide`` the pairs of the marked rows that have moved relative to
+        themselves by more than PAIR_SHARE ``refresh_distance`` since their last narrow phase
+        (every pair of a marked row without ``local_refresh``, or if ``every``), and remember
+        their relative poses; return how many."""
+        p = self.params
+        threshold = PAIR_SHARE * p.refresh_distance if p.local_refresh and not every else -1.0
+        broad = self.broad
+        return mark_pairs(broad.pair_i, broad.pair_j, broad.n_pairs, self.refresh, self.q,
+                          self.pair_ref, self.radius_bound, self.n_bodies, threshold,
+                          self.collide)
+
     def _step_contacts(self) -> int:
-        """The contacts of this step: the narrow phase when it is due, of every pair or of the
-        pairs of the rows that have moved (contact.persist); else those of the last step, moved
-        with their bodies at its end."""
+        """The contacts of this step: the narrow phase when it is due, of every pair or of
+        those pairs of the rows that have moved that have moved relative to themselves
+        (contact.persist); else those of the last step, moved with their bodies at its end."""
         kept = not self.full_pass_due
         stale = self.broad.stale(self.q, self.wall_normal)
         full = self.full_pass_due or stale
@@ -327,20 +346,24 @@ class Engine:
             self.refresh[:] = True
         elif not self.partial_pass_due:
             return self.n_contacts
-        self._place_vertices()
-        if full:
-            if kept:
-                self._remember_contacts()  # the kept points and latest impulses, for the pass
-            if stale:
-                self._rebuild_pairs()  # after the slots took the kept points: it remaps them
-            self._narrow_phase()
-            self._index_contacts()
-        elif self._refresh_in_place():
-            self._order_contacts(new_list=False)
-        else:
-            self._remember_contacts()
-            self._pack_refreshed()
-            self._index_contacts()
+        n_collided = 0 if full else self._mark_pairs()
+        self.n_pairs_collided += n_collided
+        if full or n_collided:
+            self._place_vertices()
+            if full:
+                if kept:
+                    self._remember_contacts()  # the kept points and latest impulses, for the pass
+                if stale:
+                    self._rebuild_pairs()  # after the slots took the kept points: it remaps them
+                self._mark_pairs(every=True)  # every row is marked
+                self._narrow_phase()
+                self._index_contacts()
+            elif self._refresh_in_place():
+                self._order_contacts(new_list=False)
+            else:
+                self._remember_contacts()
+                self._pack_refreshed()
+                self._index_contacts()
         if remember_positions(self.q, self.q_narrow, self.refresh):
             self.n_full_passes += 1
         else:
@@ -357,7 +380,7 @@ class Engine:
         return refresh_contacts(
             self.broad.pair_i, self.broad.pair_j, self.broad.n_pairs, self.n_bodies, self.kind,
             self.q, self.radius_bound, self.vertex_offsets, self.world_vertices,
-            self.wall_normal, p.alert, self.refresh, self._pair_first, self._pair_points,
+            self.wall_normal, p.alert, self.collide, self._pair_first, self._pair_points,
             self._fresh_gap, self._fresh_normal, self._fresh_point, self._fresh_feature,
             self._fresh_count, c.normal, c.point, c.gap, c.feature, c.r)
 
@@ -368,7 +391,7 @@ class Engine:
         c = self.contacts
         self.n_contacts = pack_refreshed(
             self.broad.pair_i, self.broad.pair_j, self.broad.n_pairs, self.n_bodies, p.mu_pp,
-            p.mu_pw, self.refresh, self.slot_feature, self.slot_r, self.slot_gap,
+            p.mu_pw, self.collide, self.slot_feature, self.slot_r, self.slot_gap,
             self.slot_normal, self.slot_point, self._fresh_gap, self._fresh_normal,
             self._fresh_point, self._fresh_feature, self._fresh_count, self._slice_first, c.i,
             c.j, c.normal, c.point, c.gap, c.mu, c.feature, c.slot, c.r)
@@ -527,12 +550,14 @@ class Engine:
     def kept_contacts(self) -> dict[str, np.ndarray]:
         """The state of the contacts between steps: their fields (``contact_<name>``), which
         are distant (set at the last narrow phase, not from the gaps of now: contact.distant),
-        the coordinates of the last full pass, whether the next step runs one, and how many
-        steps were solved again with every contact."""
+        the coordinates of each row and the relative pose of each pair at their last narrow
+        phase, whether the next step runs a full one, and how many steps were solved again with
+        every contact."""
         nc = self.n_contacts
         state = {f"contact_{name}": getattr(self.contacts, name)[:nc]
                  for name in self.KEPT_CONTACT_FIELDS}
         return dict(state, contact_distant=self._distant[:nc], q_narrow=self.q_narrow,
+                    pair_ref=self.pair_ref[: self.broad.n_pairs],
                     full_pass_due=np.array(self.full_pass_due, dtype=np.bool_),
                     solved_again=np.array(self.n_solved_again, dtype=np.int64))
 
@@ -549,6 +574,10 @@ class Engine:
         self._index_contacts(state.get("contact_distant"))
         self.q_narrow[:] = state["q_narrow"]
         self.full_pass_due = bool(state["full_pass_due"])
+        if "pair_ref" in state:
+            self.pair_ref[: self.broad.n_pairs] = state["pair_ref"]
+        else:
+            self.full_pass_due = True  # a checkpoint of before the pairs' poses: collide all
         self.n_solved_again = int(state.get("solved_again", 0))  # a checkpoint of before: 0
         self.partial_pass_due = False
         if not self.full_pass_due:
