@@ -6,6 +6,9 @@
     python bench/fidelity.py numerics  # dt / 2, tol / 10 and the paper's speed at 1000 grains
     python bench/fidelity.py all    # all three, Figs. 5 and 6 before the rest of the size table
     python bench/fidelity.py rest   # what docs/fidelity.md ran after `size` (Fig. 5 short runs)
+    python bench/fidelity.py seeds --runs runs/seeds  # twelve 1000-grain seeds at φ = 0.84
+    python bench/fidelity.py compare --runs runs/seeds --against runs/seeds_before
+                                    # their mean ± spread, and Welch's and Levene's tests
     python bench/fidelity.py table  # the table of every run done so far, as markdown, and the
                                     # figures docs/fidelity_fig5.png, docs/fidelity_fig6.png
 
@@ -28,6 +31,8 @@ import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 RUNS = ROOT / "runs" / "fidelity"
@@ -108,6 +113,8 @@ def cases(study: str) -> list[tuple]:
         rest = [c for c in size if c not in first and c not in late]
         return first + [c for c in rest if c[0] == 2500] + fig5 + cases("fig6") + [
             c for c in rest if c[0] != 2500] + cases("numerics") + late
+    if study == "seeds":
+        return [(1000, 0.84, s, None) for s in range(1, 13)]
     if study == "size":
         return [(n, phi, s, None) for n in (5000, 2500, 1000, 400) for phi in (0.84, 0.72)
                 for s in SEEDS]
@@ -262,16 +269,54 @@ def doc_tables() -> str:
     return "\n".join(out)
 
 
+SEED_FIGURES = (("E_M / E", lambda r: r["E_M"]), ("E_M / E_aff", lambda r: r["E_M"] / r["E_aff"]),
+                ("σ_peak / E", lambda r: r["peak_stress"]), ("ε_peak", lambda r: r["peak_strain"]),
+                ("touching", lambda r: r["touching"]), ("within 1e-3 d", lambda r: r["near"]),
+                ("z", lambda r: r["z"]))
+
+
+def compare(folder: Path, against: Path) -> str:
+    """Mean ± standard deviation (in % of the mean) of the seeds' figures in two folders of
+    the ``seeds`` study, and the chance that they differ as much by the draw alone: Welch's
+    test for the means, Levene's for the spreads."""
+    from scipy import stats
+
+    sets = []
+    for root in (folder, against):
+        rows = [r for r in (summary_row(root / case_dir(*c).name) for c in cases("seeds")) if r]
+        sets.append(rows)
+    lines = [f"| | {against} ({len(sets[1])} seeds) | {folder} ({len(sets[0])} seeds) | "
+             "Welch, Levene |", "|---|---|---|---:|"]
+    for name, figure in SEED_FIGURES:
+        new, old = (np.array([figure(r) for r in rows]) for rows in sets)
+        welch = stats.ttest_ind(new, old, equal_var=False).pvalue
+        levene = stats.levene(new, old).pvalue
+        lines.append(f"| {name} | {_spread(old)} | {_spread(new)} | {welch:.2f}, {levene:.2f} |")
+    return "\n".join(lines)
+
+
+def _spread(values) -> str:
+    return f"{values.mean():.4g} ± {100 * values.std(ddof=1) / values.mean():.1f}%"
+
+
 def _share(value) -> str:
     return "–" if value is None else f"{100 * value:.1f}%"
 
 
 def main() -> None:
+    global RUNS
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("study",
-                        choices=["all", "size", "rest", "fig5", "fig6", "numerics", "table"])
+                        choices=["all", "size", "rest", "fig5", "fig6", "numerics", "seeds",
+                                 "compare", "table"])
     parser.add_argument("--lanes", type=int, default=2, help="runs at once (one thread each)")
+    parser.add_argument("--runs", type=Path, default=RUNS, help="the study's folder of runs")
+    parser.add_argument("--against", type=Path, help="compare: the folder of the other set")
     args = parser.parse_args()
+    RUNS = args.runs.resolve()
+    if args.study == "compare":
+        print(compare(RUNS, args.against.resolve()))
+        return
     if args.study == "table":
         print(table())
         print()

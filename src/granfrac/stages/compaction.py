@@ -63,7 +63,7 @@ COMPACTION_MAX_ITER = 200
 # largest distance that contact.alert allows (the config's contact.refresh_distance is the
 # deposit's and the load's): the paper's walls move by 5e-4 d a step, so 1e-4 ran it at every
 # step. The kept points move with their bodies in between (contact.persist). 1.25e-2 is the
-# default alert's quarter, the most it allows: the paper's wall moves take 22 s instead of 39 s
+# default alert's quarter, the most it allows: the paper's wall moves take 18 s instead of 34 s
 # at 2e-3 d, and over twelve seeds the packings are those of 2e-3 and 1e-4 in mean and in
 # spread (docs/fidelity.md).
 COMPACTION_REFRESH_DISTANCE = 1.25e-2
