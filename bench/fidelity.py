@@ -269,9 +269,12 @@ def doc_tables() -> str:
     return "\n".join(out)
 
 
-SEED_FIGURES = (("E_M / E", lambda r: r["E_M"]), ("E_M / E_aff", lambda r: r["E_M"] / r["E_aff"]),
-                ("σ_peak / E", lambda r: r["peak_stress"]), ("ε_peak", lambda r: r["peak_strain"]),
-                ("touching", lambda r: r["touching"]), ("within 1e-3 d", lambda r: r["near"]),
+SEED_FIGURES = (("E_M / E", lambda r: r["E_M"]),
+                ("E_M / E_aff", lambda r: r["E_M"] / r["E_aff"]),
+                ("σ_peak / E", lambda r: r["peak_stress"]),
+                ("ε_peak", lambda r: r["peak_strain"]),
+                ("touching", lambda r: r["touching"]),
+                ("within 1e-3 d", lambda r: r["near"]),
                 ("z", lambda r: r["z"]))
 
 

@@ -146,7 +146,8 @@ def test_no_pair_moves_relative_to_itself_beyond_its_bound_between_its_narrow_ph
         assert motions.max() <= bound
         if partial:
             n = probe.broad.n_pairs
-            of_marked = probe.refresh[probe.broad.pair_i[:n]] | probe.refresh[probe.broad.pair_j[:n]]
+            pair_i, pair_j = probe.broad.pair_i[:n], probe.broad.pair_j[:n]
+            of_marked = probe.refresh[pair_i] | probe.refresh[pair_j]
             skipped += int(np.count_nonzero(of_marked & ~probe.collide[:n]))
         before = engine.q.copy()
         engine.step()

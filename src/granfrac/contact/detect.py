@@ -118,8 +118,9 @@ def detect_contacts(pair_i, pair_j, n_pairs, n_bodies, kind, q, radius_bound, ve
     """Fill the contact arrays from the candidate pairs; return the number of contacts.
 
     collide (P,) bool: the pairs marked are collided, the others keep the points in their
-    slots (all marked: a full narrow phase; contact.persist ``mark_pairs``). slot_feature (2P,) int64 and slot_r
-    (2P, 2) hold last step's feature ids and impulses per slot (-1: empty), slot_gap (2P,),
+    slots (all marked: a full narrow phase; contact.persist ``mark_pairs``). slot_feature (2P,)
+    int64 and slot_r (2P, 2) hold last step's feature ids and impulses per slot (-1: empty),
+    slot_gap (2P,),
     slot_normal and slot_point (2P, 2) their points (``remember_contacts``). Outputs, fields of
     a ContactArrays record (nscd.interactions, capacity >= 2 n_pairs; a parallel kernel takes
     arrays, not the record: Numba 0.68 loses some stores of a parallel loop into a record's

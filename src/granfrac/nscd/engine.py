@@ -336,9 +336,10 @@ class Engine:
                           self.collide)
 
     def _step_contacts(self) -> int:
-        """The contacts of this step: the narrow phase when it is due, of every pair or of
-        those pairs of the rows that have moved that have moved relative to themselves
-        (contact.persist); else those of the last step, moved with their bodies at its end."""
+        """The contacts of this step: the narrow phase when it is due, of every pair, or of the
+        pairs of the rows that have moved that have also moved relative to themselves (a partial
+        pass that finds none collides nothing: contact.persist); else those of the last step,
+        moved with their bodies at its end."""
         kept = not self.full_pass_due
         stale = self.broad.stale(self.q, self.wall_normal)
         full = self.full_pass_due or stale
